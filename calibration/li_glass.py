@@ -1,5 +1,8 @@
 """Fit the unfavourable glass-bead columns (Li, Scheibe & Johnson 2004) for R_asp, S_cov,
-the Hamaker constant and the zeta-potential scales, with the attachment-level model.
+the Hamaker constant, the zeta-potential scales and the retained secondary-minimum
+fraction, with the attachment-level model (rough-surface primary minimum + Maxwell
+secondary minimum). ``li_glass_rough_only.toml`` is the same fit without the secondary
+minimum (``foulingjax fit calibration/li_glass_rough_only.toml --out r.h5``).
 
     python calibration/li_glass.py            # same as: foulingjax fit calibration/li_glass.toml --out li_glass.h5
 
@@ -37,7 +40,11 @@ def main(out="li_glass.h5", png="li_glass.png", valley=True):
     fig, axes = plt.subplots(1, 2 if valley else 1, figsize=(11 if valley else 5.5, 4.2), squeeze=False)
     ax = axes[0, 0]
     ax.errorbar(I, problem.data, yerr=problem.sigma, fmt="o", label="Li et al. 2004 (from plateaus)")
-    ax.plot(I, fitted, "s-", label="rough surface, fitted")
+    ax.plot(I, fitted, "s-", label="fitted (total)")
+    if "log10_alpha_secondary_minimum" in tree["data"]:
+        ax.plot(I, np.maximum(tree["data"]["log10_alpha_rough_primary"], -30), "^:",
+                label="rough primary minimum")
+        ax.plot(I, tree["data"]["log10_alpha_secondary_minimum"], "d:", label="secondary minimum x f_ret")
     ax.plot(I, np.maximum(smooth, -30), "k--", label="smooth surface (clipped at -30)")
     ax.set_xscale("log"); ax.set_xlabel("ionic strength (mM)"); ax.set_ylabel("log10 alpha")
     ax.set_ylim(-31, 1); ax.legend(fontsize=8)

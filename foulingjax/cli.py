@@ -367,9 +367,15 @@ def _plot_column_fit(tree, path):
     fig, ax = plt.subplots(figsize=(5, 3.6))
     ax.errorbar(I, d["log10_alpha_observed"], yerr=2 * np.asarray(d["sigma_log10_alpha"]), fmt="o",
                 label="measured (2 sigma)")
-    ax.plot(I, d["log10_alpha_fitted"], "s-", label="fitted rough surface")
+    sec = "log10_alpha_secondary_minimum" in d
+    ax.plot(I, d["log10_alpha_fitted"], "s-", label="fitted" + (" (total)" if sec else " rough surface"))
+    if sec:
+        ax.plot(I, np.maximum(np.asarray(d["log10_alpha_rough_primary"], float), -20), "^:",
+                label="rough primary minimum (clipped at -20)")
+        ax.plot(I, np.maximum(np.asarray(d["log10_alpha_secondary_minimum"], float), -20), "d:",
+                label="secondary minimum x f_ret")
     sm = np.asarray(d["log10_alpha_smooth_surface"], float)
-    ax.plot(I, np.maximum(sm, -20), "v--", label="smooth surface (clipped at -20)")
+    ax.plot(I, np.maximum(sm, -20), "v--", label="smooth surface, barrier only (clipped at -20)")
     ax.set_xlabel("ionic strength (mM)")
     ax.set_ylabel("log10 attachment efficiency")
     ax.legend(fontsize=7)
@@ -465,9 +471,15 @@ def cmd_fit(a):
             print(f"  {k:22s} {v['value']:.4g}  [{v['lower']:.4g}, {v['upper']:.4g}] (2 sigma){extra}")
         if summary.get("at_bounds"):
             print(f"  at a bound (the data pull further out): {', '.join(summary['at_bounds'])}")
+        if summary.get("unidentified"):
+            print(f"  not identified by the data (interval = whole range): {', '.join(summary['unidentified'])}")
         print(f"  log10 alpha observed {np.round(summary['log10_alpha_observed'], 3).tolist()}")
         print(f"  log10 alpha fitted   {np.round(summary['log10_alpha_fitted'], 3).tolist()}")
-        print(f"  log10 alpha smooth   {np.round(summary['log10_alpha_smooth_surface'], 1).tolist()}")
+        print(f"  log10 alpha smooth   {np.round(summary['log10_alpha_smooth_surface'], 1).tolist()}"
+              "   (smooth surface, over the barrier)")
+        if "log10_alpha_secondary_minimum" in summary:
+            print(f"  of which rough primary minimum  {np.round(summary['log10_alpha_rough_primary'], 2).tolist()}")
+            print(f"  of which secondary minimum      {np.round(summary['log10_alpha_secondary_minimum'], 2).tolist()}")
         if truth is not None:
             print(f"  truth {truth} inside the 2-sigma intervals: {summary['truth_inside_2sigma']}")
         print(f"  {summary['n_evaluations']} evaluations, {summary['wall_time_s']:.1f} s; results in {out}")

@@ -17,7 +17,8 @@ differentiable in R_asp and S_cov by exact marginalisation of the asperity count
 (:func:`foulingjax.roughness.expected_over_roughness`).
 
 What this level ignores (model no more than a scene needs): the transport through the
-DLVO force field, secondary-minimum retention, hydrodynamic retardation near the wall.
+DLVO force field and hydrodynamic retardation near the wall. Secondary-minimum retention
+is an option (:func:`secondary_minimum_capture`, :func:`log_alpha_with_secondary`).
 Range, from the comparison with Brownian dynamics through the resolved DLVO field
 (:mod:`foulingjax.transport.brownian`, tests/test_brownian.py): for barriers of 4-10 kT
 the exact BD deposition probability varies as exp(-E_b/kT) with a log-slope within 10 %
@@ -35,7 +36,7 @@ from __future__ import annotations
 import jax
 import jax.numpy as jnp
 from jax import lax
-from jax.scipy.special import erfc
+from jax.scipy.special import erfc, gammainc
 
 from .constants import BOLTZMANN, ROOM_TEMPERATURE, to_kT
 from .interactions.dlvo import DLVOModel, DLVOParams, find_barrier
@@ -43,7 +44,8 @@ from .roughness import Roughness, _poisson_logpmf, mean_asperity_count, rough_ba
 
 __all__ = [
     "attachment_probability", "attachment_event", "attachment_efficiency_smooth", "attachment_efficiency_rough",
-    "log_attachment_efficiency_rough",
+    "log_attachment_efficiency_rough", "secondary_minimum_capture", "log_secondary_minimum_capture",
+    "log_alpha_with_secondary",
     "happel_parameter", "tufenkji_elimelech_eta0", "column_c_c0", "alpha_from_c_c0",
     "GRAVITY",
 ]
@@ -142,6 +144,57 @@ def attachment_efficiency_rough(p: DLVOParams, rough: Roughness, model: DLVOMode
 
     vals = lax.map(per_k, (sub_u, sub_z, ks))
     return jnp.sum(w * vals), jnp.sum(w)
+
+
+def secondary_minimum_capture(depth_kT):
+    """Fraction of arriving particles captured in a secondary minimum of depth
+    ``depth_kT`` (in kT, >= 0): the Maxwell model of secondary-minimum deposition
+    (Shen, Li, Huang and Jin 2007, Environ. Sci. Technol. 41, 6976), in which a
+    particle is held when its kinetic energy, Maxwell-distributed in three dimensions
+    (E/kT ~ Gamma(3/2, 1)), is below the well depth:
+
+        alpha_sec = P(3/2, D/kT) = (2/sqrt(pi)) int_0^{D/kT} sqrt(x) exp(-x) dx
+
+    (the regularised lower incomplete gamma function). Limits: (4 / (3 sqrt(pi)))
+    (D/kT)^(3/2) for a shallow well, 1 for a deep one.
+
+    Range (model no more than a scene needs): the Maxwell model says which particles
+    enter the well, not which stay. Particles held in a secondary minimum are not
+    immobilised: tangential flow translates them along the grain and most return to the
+    pore fluid except at grain-to-grain contacts and in low-flow zones, so observed
+    attachment is a fraction ``f_ret`` of alpha_sec (:func:`log_alpha_with_secondary`),
+    a fitted parameter rather than a predicted one. The well depth is the smooth-surface
+    one: asperities taller than the well's separation (a few Debye lengths) keep the
+    particle further out and make the well shallower, so on rough surfaces this is an
+    upper bound."""
+    return gammainc(1.5, jnp.maximum(depth_kT, 0.0))
+
+
+def log_secondary_minimum_capture(depth_kT):
+    """ln :func:`secondary_minimum_capture`, finite (with a finite gradient) for any
+    depth >= 0: below 1e-6 kT the series (4 / (3 sqrt(pi))) d^(3/2) is used, floored at
+    d = 1e-30 (a well 1e-30 kT deep holds nothing measurable: ln alpha = -105)."""
+    d = jnp.maximum(depth_kT, 0.0)
+    small = d < 1e-6
+    d_safe = jnp.where(small, 1.0, d)
+    d_series = jnp.maximum(jnp.where(small, d, 1.0), 1e-30)
+    series = jnp.log(4.0 / (3.0 * jnp.sqrt(jnp.pi))) + 1.5 * jnp.log(d_series)
+    return jnp.where(small, series, jnp.log(gammainc(1.5, d_safe)))
+
+
+def log_alpha_with_secondary(log_alpha_primary, log_alpha_secondary, log_retention):
+    """ln alpha of primary- and secondary-minimum attachment combined: a particle
+    escapes only if it neither crosses the barrier nor is held in the well, so
+    1 - alpha = (1 - alpha_p)(1 - f_ret alpha_sec), i.e.
+
+        alpha = alpha_p + (1 - alpha_p) f_ret alpha_sec,
+
+    evaluated with log-sum-exp (finite for alpha_p underflowing, as on smooth surfaces).
+    ``log_retention`` = ln f_ret, f_ret in (0, 1] the retained fraction of the particles
+    the well captures (:func:`secondary_minimum_capture`)."""
+    # alpha_p = 1 (no barrier) gives alpha = 1 exactly; clip so log1p(-alpha_p) stays finite
+    lp = jnp.minimum(log_alpha_primary, -1e-12)
+    return jnp.logaddexp(lp, log_retention + log_alpha_secondary + jnp.log1p(-jnp.exp(lp)))
 
 
 def happel_parameter(porosity):

@@ -2,9 +2,9 @@
 ratio, and the wall time of the demo fit, measured in one process on this machine.
 
 The loss is the demo's (``foulingjax fit --demo``: the Li glass-bead columns from the
-packaged data): chi2 of log10 alpha at 6, 20 and 50 mM plus the Gaussian priors, five
-parameters, rough-surface attachment with the Poisson count marginalised exactly
-(reverse mode through lax.map with jax.checkpoint per count). The gradient is also
+packaged data): chi2 of log10 alpha at 6, 20 and 50 mM plus the Gaussian priors, six
+parameters, rough-surface attachment with the Poisson count marginalised exactly plus
+secondary-minimum retention. The gradient is also
 checked against central finite differences of the same compiled loss, so the timed
 function is the right one.
 """
@@ -51,7 +51,9 @@ def run_calibration_bench(repeat=3, demo_fit=True):
     h = 1e-5
     fd = np.array([(float(loss(z.at[i].add(h), draws)) - float(loss(z.at[i].add(-h), draws))) / (2 * h)
                    for i in range(z.size)])
-    rel = float(np.max(np.abs(np.asarray(g) - fd) / np.maximum(np.abs(fd), 1e-12)))
+    # relative to the gradient's size: parameters the loss hardly feels (roughness, when
+    # the secondary minimum carries the attachment) have gradients of round-off size
+    rel = float(np.max(np.abs(np.asarray(g) - fd)) / max(float(np.max(np.abs(fd))), 1e-300))
     out = {"loss_s": loss_s, "grad_s": grad_s, "grad_over_forward": grad_s / loss_s,
            "compile_loss_s": compile_loss, "compile_grad_s": compile_grad,
            "n_parameters": int(z.size), "n_conditions": len(problem.conditions),

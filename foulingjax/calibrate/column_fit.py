@@ -10,6 +10,12 @@ rough-surface attachment efficiency E_rough[exp(-E_b/kT)]
 Hamaker constant and one scale factor for each measured zeta-potential series (the
 zetas measured by the source at each ionic strength, times s_colloid / s_collector),
 with Gaussian priors stated in the config.
+
+Secondary-minimum retention (``[model] secondary_minimum = "maxwell"``, with the fitted
+parameter ``secondary_retention`` = f_ret): alpha = alpha_p + (1 - alpha_p) f_ret
+alpha_sec, alpha_sec the Maxwell capture fraction of the smooth-surface secondary well
+(:func:`foulingjax.deposition.secondary_minimum_capture`). Off by default; the results
+report the two contributions separately.
 """
 
 from __future__ import annotations
@@ -24,7 +30,8 @@ import jax.numpy as jnp
 import numpy as np
 
 from ..constants import to_kT
-from ..deposition import log_attachment_efficiency_rough, tufenkji_elimelech_eta0
+from ..deposition import (log_alpha_with_secondary, log_attachment_efficiency_rough,
+                          log_secondary_minimum_capture, tufenkji_elimelech_eta0)
 from ..interactions.dlvo import find_barrier
 from ..interactions.dlvo import DLVOModel, DLVOParams
 from ..roughness import RoughDraws, Roughness, count_window, make_draws, mean_asperity_count, poisson_cap
@@ -53,6 +60,7 @@ class ColumnProblem:
     provenance: list
     config_text: str
     predict_conditions: list
+    secondary_minimum: str | None = None   # None or "maxwell" (module docstring)
     _master: object = field(default=None, repr=False)
 
     def draws(self):
@@ -120,14 +128,26 @@ def _params(c, v):
                       ionic_strength=c["IS_mM"], temperature=columns.TEMPERATURE)
 
 
-def column_log10_alpha(v, c, problem, draws, n_window=None):
-    """log10 alpha of the rough surface (log-sum-exp: finite for any barrier);
-    ``n_window`` defaults to the problem's (see :meth:`ColumnProblem.window`)."""
+SECONDARY_MODELS = ("maxwell",)
+
+
+def column_log10_alpha(v, c, problem, draws, n_window=None, parts=False):
+    """log10 alpha of the rough surface (log-sum-exp: finite for any barrier), with the
+    secondary-minimum contribution when the problem has it; ``n_window`` defaults to
+    the problem's (see :meth:`ColumnProblem.window`). ``parts=True`` returns (total,
+    rough primary-minimum, f_ret x secondary) in log10 (the last -inf without it)."""
     p = _params(c, v)
     rough = Roughness(v["asperity_radius"], v["coverage"])
     w = problem.n_window if n_window is None else n_window
-    return log_attachment_efficiency_rough(p, rough, problem.model, draws, min(w, draws.u.shape[0]),
-                                           problem.points) / LN10
+    la = log_attachment_efficiency_rough(p, rough, problem.model, draws, min(w, draws.u.shape[0]),
+                                         problem.points)
+    if problem.secondary_minimum is None:
+        tot = la / LN10
+        return (tot, tot, -jnp.inf) if parts else tot
+    depth = -to_kT(find_barrier(p, problem.model).secondary_min, p.temperature)
+    lsec, lf = log_secondary_minimum_capture(depth), jnp.log(v["secondary_retention"])
+    tot = log_alpha_with_secondary(la, lsec, lf)
+    return (tot / LN10, la / LN10, (lsec + lf) / LN10) if parts else tot / LN10
 
 
 def alpha_to_log10_c_c0(alpha, c):
@@ -218,13 +238,30 @@ def load_column_problem(config_path, text=None) -> ColumnProblem:
     num = cfg.get("numerics", {})
     mdl = cfg.get("model", {})
     model = DLVOModel(vdw=mdl.get("vdw", "gregory"), edl=mdl.get("edl", "hhf"))
+    sec = mdl.get("secondary_minimum")
+    if sec is not None and sec not in SECONDARY_MODELS:
+        raise ValueError(f"model.secondary_minimum must be one of {', '.join(SECONDARY_MODELS)} (or absent); "
+                         f"got {sec!r}")
+    names = {p.name for p in pars}
+    if sec is not None and "secondary_retention" not in names:
+        raise ValueError("model.secondary_minimum needs a [parameters.secondary_retention] (the retained "
+                         "fraction f_ret in (0, 1]); got none")
+    if sec is None and "secondary_retention" in names:
+        raise ValueError("parameters.secondary_retention is given but model.secondary_minimum is not set; "
+                         f"set it to one of {', '.join(SECONDARY_MODELS)}")
+    for p in pars:
+        if p.name == "secondary_retention":
+            lo = p.value if p.fixed or p.lower is None else p.lower
+            hi = p.value if p.fixed or p.upper is None else p.upper
+            if not (0.0 < lo <= hi <= 1.0):
+                raise ValueError(f"parameters.secondary_retention must lie in (0, 1]; got bounds [{lo}, {hi}]")
     pred = [_complete_condition(dict(c), zetas) for c in cfg.get("predict", {}).get("conditions", [])]
     return ColumnProblem(name=cfg.get("name", config_path.stem), conditions=conds, data=np.asarray(vals),
                          sigma=np.asarray(sig), uncertainty_note=data_cfg.get("sigma_note", ""),
                          pset=ParameterSet(pars), model=model, n_window=int(num.get("n_window", 8)),
                          realizations=int(num.get("realizations", 4)), points=int(num.get("points", 160)),
                          seed=int(num.get("seed", 0)), provenance=ds.provenance, config_text=text,
-                         predict_conditions=pred)
+                         predict_conditions=pred, secondary_minimum=sec)
 
 
 def make_residual_fn(problem: ColumnProblem, n_window=None):
@@ -323,6 +360,13 @@ def predict_records(problem, res_z, cov_z, conds):
 
 def result_tree(problem, res, unc, fitted, smooth, window, config_path):
     preds = predict_records(problem, res.z, unc.cov_z, problem.predict_conditions)
+    v = {k: jnp.asarray(x) for k, x in res.values.items()}
+    parts = np.asarray([[float(x) for x in column_log10_alpha(v, c, problem, window[1], window[0], parts=True)]
+                        for c in problem.conditions])
+    level = "attachment (energy balance, rough surface, seed 000) + Tufenkji-Elimelech transport"
+    if problem.secondary_minimum is not None:
+        level = ("attachment (energy balance, rough surface, seed 000; secondary-minimum retention, Maxwell "
+                 "model x f_ret) + Tufenkji-Elimelech transport")
     params = {}
     for p in problem.pset.parameters:
         if p.fixed:
@@ -335,7 +379,8 @@ def result_tree(problem, res, unc, fitted, smooth, window, config_path):
         "name": problem.name,
         "config_path": str(Path(config_path).resolve()),
         "config_text": problem.config_text,
-        "model_level": "attachment (energy balance, rough surface, seed 000) + Tufenkji-Elimelech transport",
+        "model_level": level,
+        "secondary_minimum": problem.secondary_minimum or "none",
         "parameters": params,
         "free_parameters": problem.pset.names,
         "z": np.asarray(res.z),
@@ -349,13 +394,16 @@ def result_tree(problem, res, unc, fitted, smooth, window, config_path):
         "n_evaluations": res.n_evaluations,
         "wall_time_s": res.wall_time_s,
         "at_bounds": list(getattr(res, "at_bounds", [])),
+        "unidentified": list(unc.unidentified or []),
         "n_window": int(window[0]),
         "asperity_slots": int(window[1].u.shape[-1]),
         "uncertainty_model": problem.uncertainty_note,
         "data": {"condition_id": [c.get("condition_id", "") for c in problem.conditions],
                  "IS_mM": [c["IS_mM"] for c in problem.conditions],
                  "log10_alpha_observed": problem.data, "sigma_log10_alpha": problem.sigma,
-                 "log10_alpha_fitted": fitted, "log10_alpha_smooth_surface": smooth},
+                 "log10_alpha_fitted": fitted, "log10_alpha_smooth_surface": smooth,
+                 "log10_alpha_rough_primary": parts[:, 1],
+                 **({"log10_alpha_secondary_minimum": parts[:, 2]} if problem.secondary_minimum else {})},
         "prediction": preds,
         "provenance": problem.provenance,
     }
@@ -366,7 +414,12 @@ def fit_summary_json(tree, result_file):
             "reduced_chi2": tree["reduced_chi2"], "converged": bool(tree["converged"]),
             "n_evaluations": tree["n_evaluations"], "wall_time_s": tree["wall_time_s"],
             "result_file": result_file, "message": tree["message"], "at_bounds": list(tree.get("at_bounds", [])),
+            "unidentified": list(tree.get("unidentified", [])),
             "log10_alpha_observed": list(map(float, tree["data"]["log10_alpha_observed"])),
             "log10_alpha_fitted": list(map(float, tree["data"]["log10_alpha_fitted"])),
             "log10_alpha_smooth_surface": list(map(float, tree["data"]["log10_alpha_smooth_surface"])),
+            "log10_alpha_rough_primary": list(map(float, tree["data"]["log10_alpha_rough_primary"])),
+            **({"log10_alpha_secondary_minimum": list(map(float, tree["data"]["log10_alpha_secondary_minimum"]))}
+               if "log10_alpha_secondary_minimum" in tree["data"] else {}),
+            "secondary_minimum": tree.get("secondary_minimum", "none"),
             "prediction": tree["prediction"]}

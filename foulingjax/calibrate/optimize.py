@@ -76,8 +76,11 @@ def _lbfgs_step(residual_fn, params):
         return chi2_function(residual_fn, pset, data)(z)
 
     step = lbfgs_step_fn(opt, f)
+    # one compiled value-and-gradient serves both the final value and the final gradient
+    # (two separate jits cost a second compile of the model, ~3 s for the Li glass fit)
+    vg = jax.jit(jax.value_and_grad(f))
 
-    return opt, jax.jit(f), jax.jit(jax.grad(f)), step
+    return opt, (lambda z, d: vg(z, d)[0]), (lambda z, d: vg(z, d)[1]), step
 
 
 @dataclass
@@ -107,7 +110,8 @@ def _run_lbfgs_f(f, z0, maxiter, gtol):
     """L-BFGS on a plain function z -> chi2 (not cached; used by profile likelihoods)."""
     opt = optax.lbfgs()
     step = lbfgs_step_fn(opt, lambda z, aux: f(z))
-    return _lbfgs_loop(opt, jax.jit(f), jax.jit(jax.grad(f)), step, z0, None, maxiter, gtol)
+    vg = jax.jit(jax.value_and_grad(f))
+    return _lbfgs_loop(opt, lambda z: vg(z)[0], lambda z: vg(z)[1], step, z0, None, maxiter, gtol)
 
 
 def _run_lbfgs(residual_fn, pset, data, z0, maxiter, gtol, ckpt=None, start=0):
@@ -160,8 +164,15 @@ def _projected_norm(grad, z, pset):
     return float(np.linalg.norm(np.where(mask, 0.0, g))), names
 
 
+def _strong_types(state):
+    """optax's L-BFGS init state holds weakly typed scalars (the line-search info) that
+    the step returns strongly typed: without this the jitted step traces and compiles
+    twice, on its first and its second call (13 s of the Li glass fit on this CPU)."""
+    return jax.tree_util.tree_map(lambda l: jnp.array(l, dtype=jnp.asarray(l).dtype), state)
+
+
 def _lbfgs_loop(opt, fval, fgrad, step, z0, data, maxiter, gtol, ckpt=None, start=0, pset=None):
-    state = opt.init(z0)
+    state = _strong_types(opt.init(z0))
     z = z0
     n_eval, it, gnorm, value = 0, 0, np.inf, np.inf
     it0 = 0
@@ -244,7 +255,9 @@ def fit(residual_fn, pset: ParameterSet, method="lbfgs", maxiter=500, gtol=1e-8,
         raise ValueError(f"method must be 'lbfgs' or 'adam'; got {method!r}")
     t0 = time.perf_counter()
     f = chi2_function(residual_fn, pset, data)
-    n_data = int(np.size(_call(residual_fn, pset.values(), data)))
+    # the residual count from shapes only (an eager evaluation of the model costs seconds)
+    n_data = int(np.prod(jax.eval_shape(lambda v, d: jnp.ravel(_call(residual_fn, v, d)), pset.values(),
+                                        data).shape))
     points = [None] + (pset.design(starts - 1, design, seed) if starts > 1 else [])
     best, runs, total_eval, total_it = None, [], 0, 0
     for si, start in enumerate(points):

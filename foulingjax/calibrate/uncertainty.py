@@ -7,6 +7,13 @@ chi-square when the residual weights are only relative: ``scale_by_chi2``). Inte
 are mapped back through the transforms, z_hat +- k sigma_z -> v, so they respect the
 bounds and are asymmetric for log/logit parameters; the natural-space covariance uses
 the delta method, cov_v = D cov_z D with D = dv/dz.
+
+A parameter the residuals do not feel (F_ii < 1e-12: moving it by one unit in z moves no
+residual by more than 1e-6 sigma, as for roughness when another mechanism carries the
+attachment) is reported *unidentified*: its interval is its whole range (the bounds;
++-inf if unbounded), its std inf, and it is left out of the inversion (its rows of
+cov_z are 0, so it propagates nothing: it changes no prediction either). A plain
+pseudo-inverse would instead give it a zero-width interval.
 """
 
 from __future__ import annotations
@@ -34,6 +41,7 @@ class Uncertainty:
     std: dict
     intervals: dict  # name -> (lower, upper) at +-2 sigma in z
     reduced_chi2: float
+    unidentified: list = None  # names the data do not constrain (module docstring)
 
 
 def _all_residuals(residual_fn, pset, data=None):
@@ -49,13 +57,19 @@ def gauss_newton(residual_fn, pset: ParameterSet, z_hat, scale_by_chi2=False, k=
     """Gauss-Newton covariance at the optimum ``z_hat`` (forward-mode Jacobian: the
     number of parameters is small)."""
     z_hat = jnp.asarray(z_hat)
-    r = _all_residuals(residual_fn, pset, data)
-    J = jax.jacfwd(r)(z_hat)
-    res = r(z_hat)
+
+    def rz(z, d):
+        return _all_residuals(residual_fn, pset, d)(z)
+
+    # compiled (data an argument): 5 s instead of 13 s eager for the Li glass fit on this CPU
+    J, res = jax.jit(lambda z, d: (jax.jacfwd(rz)(z, d), rz(z, d)))(z_hat, data)
     n, p = J.shape
     red = float(jnp.sum(res**2)) / max(n - p, 1)
-    F = J.T @ J
-    cov_z = np.linalg.pinv(np.asarray(F))
+    F = np.asarray(J.T @ J)
+    ident = np.diag(F) >= 1e-12
+    cov_z = np.zeros_like(F)
+    if ident.any():
+        cov_z[np.ix_(ident, ident)] = np.linalg.pinv(F[np.ix_(ident, ident)])
     if scale_by_chi2:
         cov_z = cov_z * red
     D = np.asarray(pset.jacobian_diag(z_hat))
@@ -65,12 +79,18 @@ def gauss_newton(residual_fn, pset: ParameterSet, z_hat, scale_by_chi2=False, k=
     corr = cov / np.outer(np.where(sd > 0, sd, 1), np.where(sd > 0, sd, 1))
     intervals = {}
     for i, prm in enumerate(pset.free):
+        if not ident[i]:
+            sd[i] = np.inf
+            intervals[prm.name] = (-np.inf if prm.lower is None else float(prm.lower),
+                                   np.inf if prm.upper is None else float(prm.upper))
+            continue
         lo = float(prm.from_z(z_hat[i] - k * sdz[i]))
         hi = float(prm.from_z(z_hat[i] + k * sdz[i]))
         intervals[prm.name] = (min(lo, hi), max(lo, hi))
     return Uncertainty(names=pset.names, cov_z=cov_z, cov=cov, corr=corr,
                        std={nm: float(s) for nm, s in zip(pset.names, sd)},
-                       intervals=intervals, reduced_chi2=red)
+                       intervals=intervals, reduced_chi2=red,
+                       unidentified=[prm.name for i, prm in enumerate(pset.free) if not ident[i]])
 
 
 def profile_likelihood(residual_fn, pset: ParameterSet, name, grid, z_hat, maxiter=200, gtol=1e-8,
