@@ -557,7 +557,8 @@ def cmd_predict(a):
     _jax(False)
     import jax.numpy as jnp  # noqa: F401
 
-    from .calibrate.column_fit import _complete_condition, _Table, _zeta_table, load_column_problem, predict_records
+    from .calibrate.column_fit import (_complete_condition, _Table, _zeta_table, apply_transport, load_column_problem,
+                                       predict_records)
     from .io import read_h5
 
     r = read_h5(a.result)
@@ -585,7 +586,7 @@ def cmd_predict(a):
             for z in ("zeta_colloid_mV", "zeta_collector_mV"):
                 if row.get(z, "") not in ("", None):
                     c[z] = float(row[z])
-            conds.append(_complete_condition(c, zetas))
+            conds.append(apply_transport(_complete_condition(c, zetas), problem.transport_factors))
         except ValueError as e:
             raise UsageError(f"{a.conditions}: line {i}: {e}") from None
     recs = predict_records(problem, jnp.asarray(r["z"]), r["cov_z"], conds)

@@ -61,6 +61,7 @@ class ColumnProblem:
     config_text: str
     predict_conditions: list
     secondary_minimum: str | None = None   # None or "maxwell" (module docstring)
+    transport_factors: dict | None = None  # (medium, velocity_mday) -> eta0 factor (TRANSPORT_MODELS)
     _master: object = field(default=None, repr=False)
 
     def draws(self):
@@ -129,6 +130,24 @@ def _params(c, v):
 
 
 SECONDARY_MODELS = ("maxwell",)
+# eta0 of a column: the Tufenkji-Elimelech correlation as it stands, or corrected by the
+# favourable columns of the same data set (same medium and pore velocity, alpha = 1):
+# eta0 = eta0_TE x eta_measured / eta0_TE(favourable column). The correction carries
+# TE's error for that bed and flow over to the unfavourable columns (the favourable ones
+# use 0.98 um latex, the unfavourable 1.1 um: the size dependence stays TE's).
+TRANSPORT_MODELS = ("tufenkji-elimelech", "favourable-columns")
+
+
+def favourable_transport_factors(ds):
+    """{(medium, velocity_mday): eta_measured / eta0_TE} from the favourable columns of
+    ``ds`` (plateau with alpha = 1, :func:`log10_c_c0_to_alpha` inverted for eta)."""
+    out = {}
+    for c in columns.conditions(ds, chemistry="favorable"):
+        lg = columns.plateau(ds, c["condition_id"])[0]
+        cc = _complete_condition(dict(c, zeta_colloid_mV=0.0, zeta_collector_mV=0.0), None)
+        eta_meas = float(log10_c_c0_to_alpha(lg, cc)) * cc["eta0"]  # alpha = 1: eta = alpha_apparent eta0
+        out.setdefault((c["medium"], c["velocity_mday"]), []).append(eta_meas / cc["eta0"])
+    return {k: float(np.mean(v)) for k, v in out.items()}
 
 
 def column_log10_alpha(v, c, problem, draws, n_window=None, parts=False):
@@ -256,12 +275,38 @@ def load_column_problem(config_path, text=None) -> ColumnProblem:
             if not (0.0 < lo <= hi <= 1.0):
                 raise ValueError(f"parameters.secondary_retention must lie in (0, 1]; got bounds [{lo}, {hi}]")
     pred = [_complete_condition(dict(c), zetas) for c in cfg.get("predict", {}).get("conditions", [])]
+    transport = data_cfg.get("transport", "tufenkji-elimelech")
+    if transport not in TRANSPORT_MODELS:
+        raise ValueError(f"data.transport must be one of {', '.join(TRANSPORT_MODELS)}; got {transport!r}")
+    factors = favourable_transport_factors(ds) if transport == "favourable-columns" else None
+    if factors is not None:
+        conds = [apply_transport(c, factors) for c in conds]
+        pred = [apply_transport(c, factors) for c in pred]
+        # the observed alpha was derived with TE's eta0: re-derive it with the corrected one
+        alpha_obs = np.asarray([float(log10_c_c0_to_alpha(x, c)) for x, c in zip(lg, conds)])
+        vals = np.log10(alpha_obs)
     return ColumnProblem(name=cfg.get("name", config_path.stem), conditions=conds, data=np.asarray(vals),
                          sigma=np.asarray(sig), uncertainty_note=data_cfg.get("sigma_note", ""),
                          pset=ParameterSet(pars), model=model, n_window=int(num.get("n_window", 8)),
                          realizations=int(num.get("realizations", 4)), points=int(num.get("points", 160)),
                          seed=int(num.get("seed", 0)), provenance=ds.provenance, config_text=text,
-                         predict_conditions=pred, secondary_minimum=sec)
+                         predict_conditions=pred, secondary_minimum=sec, transport_factors=factors)
+
+
+def apply_transport(c, factors):
+    """Condition ``c`` (completed) with eta0 corrected by the favourable-column factor
+    of its medium and pore velocity (``factors`` from :func:`favourable_transport_factors`);
+    a condition with no favourable column at its medium and velocity is refused."""
+    if factors is None:
+        return c
+    key = (c["medium"], float(c["velocity_mday"]))
+    if key not in factors:
+        have = ", ".join(f"{m} {v:g} m/day" for m, v in sorted(factors))
+        raise ValueError(f"data.transport = favourable-columns: no favourable column at {c['medium']} "
+                         f"{c['velocity_mday']:g} m/day to correct eta0 with (have: {have})")
+    out = dict(c)
+    out.update(eta0_te=c["eta0"], eta0_factor=factors[key], eta0=c["eta0"] * factors[key])
+    return out
 
 
 def make_residual_fn(problem: ColumnProblem, n_window=None):
@@ -381,6 +426,8 @@ def result_tree(problem, res, unc, fitted, smooth, window, config_path):
         "config_text": problem.config_text,
         "model_level": level,
         "secondary_minimum": problem.secondary_minimum or "none",
+        "transport": ("favourable-columns" if problem.transport_factors else "tufenkji-elimelech"),
+        "eta0": [c["eta0"] for c in problem.conditions],
         "parameters": params,
         "free_parameters": problem.pset.names,
         "z": np.asarray(res.z),
@@ -394,7 +441,10 @@ def result_tree(problem, res, unc, fitted, smooth, window, config_path):
         "n_evaluations": res.n_evaluations,
         "wall_time_s": res.wall_time_s,
         "at_bounds": list(getattr(res, "at_bounds", [])),
-        "unidentified": list(unc.unidentified or []),
+        # a parameter pinned at a bound also has a vanishing Jacobian there: it is reported
+        # at its bound, not as unidentified
+        "unidentified": [n for n in (unc.unidentified or [])
+                         if n not in {b.split(" (")[0] for b in getattr(res, "at_bounds", [])}],
         "n_window": int(window[0]),
         "asperity_slots": int(window[1].u.shape[-1]),
         "uncertainty_model": problem.uncertainty_note,
