@@ -190,7 +190,11 @@ def euler_maruyama_fast(x0, u0, us_fn, h, n_steps, p: LangevinParams, seed=0):
         z = normals(seed, k, jnp.shape(u), jnp.float32).astype(dt_)
         return (x + u * h, u + ((us_fn(x) - u) / tau + p.acceleration) * h + (kbr * sh) * z), None
 
-    (x, u), _ = lax.scan(body, (x0, u0), jnp.arange(n_steps, dtype=jnp.uint32))
+    # float64: unroll=2 lets XLA fuse two steps into one pass over the ensemble, +25 % at
+    # 1e5 and 1e6 particles on this CPU (measured; 3 and 4 give no more). float32: the
+    # opposite, unrolling halves the rate (the generator's fused loop is lost), so 1.
+    unroll = 2 if jnp.dtype(dt_).itemsize == 8 else 1
+    (x, u), _ = lax.scan(body, (x0, u0), jnp.arange(n_steps, dtype=jnp.uint32), unroll=unroll)
     return x, u
 
 
