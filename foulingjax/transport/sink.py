@@ -25,6 +25,25 @@ sqrt(2 D dt) of a few per cent of delta.
   out (model no more than the comparison needs): the ratio BD / TE is reported, not
   asserted to be 1.
 
+Partially absorbing wall: the energy balance coupled to the trajectories
+-------------------------------------------------------------------------
+With ``kappa`` (a surface reaction rate, m/s) or ``barriers_kT`` (a pool of barrier
+heights of local surface realisations) the wall of :func:`shear_sink_bd` is a Robin
+boundary D dc/dy = kappa c: a particle whose step ends below the wall has *reached the
+interaction zone*; it deposits with probability P = kappa sqrt(pi dt / D) (Erban and
+Chapman 2007, Phys. Biol. 4, 16: the reflection probability of a Gaussian-step BD that
+reproduces the Robin constant kappa to leading order in dt; P must stay well below 1:
+refused above 0.3) and is otherwise reflected back into the flow. The energy balance of
+seed 000 gives kappa: the one-way thermal flux of Brownian particles through a plane per
+unit concentration is v_th = sqrt(kT / (2 pi m)) (flux-weighted Maxwellian), of which
+the fraction exp(-E_b/kT) carries enough wall-normal kinetic energy to cross the barrier
+(:func:`foulingjax.deposition.attachment_probability`), so kappa = exp(-E_b/kT) v_th
+(:func:`energy_balance_kappa`). With ``barriers_kT`` every arrival draws its own local
+barrier from the pool (the 0/1 event against the local realisation), and the flux equals
+the one with kappa = mean over the pool (the expected-probability form), as the tests
+check. Range: P small (dt resolves the reaction, kappa sqrt(pi dt / D) << 1) and the
+barrier thin against the diffusion layer (the interaction zone is the wall plane here).
+
 Model range: point particles in the undisturbed flow (no hydrodynamic wall correction of
 mobility or velocity), no colloidal force; the Peclet number must make the diffusion
 layer thin against the domain (both functions check and raise otherwise).
@@ -42,7 +61,8 @@ from jax import lax
 
 from .flows import happel_cell
 
-__all__ = ["SinkResult", "shear_sink_bd", "leveque_mean_flux", "happel_sink_bd", "levich_happel_eta"]
+__all__ = ["SinkResult", "shear_sink_bd", "leveque_mean_flux", "happel_sink_bd", "levich_happel_eta",
+           "energy_balance_kappa", "robin_reaction_probability", "half_line_robin_uptake", "half_line_robin_bd"]
 
 
 class SinkResult(NamedTuple):
@@ -87,8 +107,105 @@ def _bridge_absorbed(g0, g1, d, dt, u):
     return (g1 <= 0.0) | (u < p)
 
 
+def energy_balance_kappa(barrier_kT, mass, temperature=298.15):
+    """Surface reaction rate (m/s) of the energy balance: exp(-E_b/kT) sqrt(kT / (2 pi m))
+    (module docstring)."""
+    from ..constants import BOLTZMANN
+
+    return jnp.exp(-jnp.maximum(jnp.asarray(barrier_kT), 0.0)) * jnp.sqrt(
+        BOLTZMANN * temperature / (2.0 * jnp.pi * mass))
+
+
+def robin_reaction_probability(kappa, diffusivity, dt):
+    """P = kappa sqrt(pi dt / D): the deposition probability of an arrival below the wall
+    for the Robin constant kappa (Erban and Chapman 2007)."""
+    return kappa * jnp.sqrt(jnp.pi * dt / diffusivity)
+
+
+def half_line_robin_uptake(kappa, diffusivity, t, c0=1.0):
+    """Amount taken up per unit area by a Robin wall (D c_y = kappa c at y = 0) from a
+    half-line at uniform c0, by time t: c0 (D / kappa) [exp(b^2) erfc(b) - 1 + 2 b /
+    sqrt(pi)], b = kappa sqrt(t / D) (Laplace transform of the diffusion equation;
+    -> 2 c0 sqrt(D t / pi) as kappa -> inf, c0 kappa t as kappa -> 0). exp(b^2) erfc(b)
+    is evaluated as erfcx."""
+    from scipy.special import erfcx
+
+    b = kappa * math.sqrt(t / diffusivity)
+    return c0 * (diffusivity / kappa) * (float(erfcx(b)) - 1.0 + 2.0 * b / math.sqrt(math.pi))
+
+
+def _reaction_setup(kappa, barriers_kT, mass, temperature, diffusivity, dt):
+    """(pool of per-arrival deposition probabilities or None) for the Robin wall."""
+    if kappa is not None and barriers_kT is not None:
+        raise ValueError("give kappa or barriers_kT, not both")
+    if kappa is None and barriers_kT is None:
+        return None
+    if barriers_kT is not None:
+        if mass is None or not mass > 0:
+            raise ValueError(f"barriers_kT needs the particle mass (kg, > 0); got {mass!r}")
+        b = np.asarray(barriers_kT, float).ravel()
+        if b.size == 0 or not np.all(np.isfinite(b)):
+            raise ValueError("barriers_kT must be a non-empty array of finite barrier heights (kT)")
+        kap = np.asarray(energy_balance_kappa(b, mass, temperature))
+    else:
+        kap = np.atleast_1d(np.asarray(kappa, float))
+        if not (kap.size == 1 and np.isfinite(kap[0]) and kap[0] >= 0):
+            raise ValueError(f"kappa must be a rate >= 0 (m/s); got {kappa!r}")
+    p = np.asarray(robin_reaction_probability(kap, diffusivity, dt))
+    if p.max() > 0.3:
+        dt_max = 0.09 / (np.pi * kap.max() ** 2 / diffusivity)
+        raise ValueError(f"dt too large for the reaction: kappa sqrt(pi dt / D) = {p.max():.3g} > 0.3 "
+                         f"(kappa = {kap.max():.3g} m/s); use dt <= {dt_max:.3g} s, or the perfect sink "
+                         "(no kappa) if the wall reacts at transport-limited rate")
+    return jnp.asarray(p)
+
+
+def _robin_wall(y1, key, preact):
+    """Robin wall at y = 0: an arrival (step ending at y1 <= 0) deposits with the
+    probability of one local realisation drawn from the pool ``preact``, otherwise it
+    is reflected (y1 -> -y1). Returns (deposited, y1 after reflection)."""
+    ka, kb = jax.random.split(key)
+    pick = jax.random.randint(ka, y1.shape, 0, preact.shape[0])
+    react = (y1 <= 0.0) & (jax.random.uniform(kb, y1.shape, y1.dtype) < preact[pick])
+    return react, jnp.abs(y1)
+
+
+def half_line_robin_bd(key, n, diffusivity, t, dt, kappa=None, barriers_kT=None, mass=None,
+                       temperature=298.15, extent=8.0):
+    """Uptake per unit area (c0 = 1) by time t of the Robin wall of :func:`shear_sink_bd`
+    from a half-line, no flow: n particles uniform on 0 < y < extent sqrt(D t) (the
+    concentration beyond is untouched to e^-16), the same wall rule. Returns (uptake,
+    standard error), to compare with :func:`half_line_robin_uptake`."""
+    _check_positive(diffusivity=diffusivity, t=t, dt=dt)
+    preact = _reaction_setup(kappa, barriers_kT, mass, temperature, diffusivity, dt)
+    if preact is None:
+        raise ValueError("half_line_robin_bd needs kappa or barriers_kT")
+    Y = extent * math.sqrt(diffusivity * t)
+    s = math.sqrt(2.0 * diffusivity * dt)
+    n_steps = int(round(t / dt))
+    k0, key = jax.random.split(key)
+    y0 = Y * jax.random.uniform(k0, (n,))
+
+    @jax.jit
+    def run(y0, key):
+        def step(st, k):
+            y, alive = st
+            k1, k2 = jax.random.split(k)
+            y1 = y + s * jax.random.normal(k1, y.shape, y.dtype)
+            react, y1 = _robin_wall(y1, k2, preact)
+            react = react & alive
+            return (jnp.where(alive & ~react, y1, y), alive & ~react), None
+
+        return lax.scan(step, (y0, jnp.ones(y0.shape, bool)), jax.random.split(key, n_steps))[0]
+
+    _, alive = run(y0, key)
+    f = 1.0 - float(jnp.mean(alive))
+    return f * Y, math.sqrt(max(f * (1 - f), 1e-300) / n) * Y
+
+
 def shear_sink_bd(key, n, diffusivity, shear_rate, length, dt=None, height=None, max_steps=20000,
-                  chunk=500, axial_diffusion=False):
+                  chunk=500, axial_diffusion=False, kappa=None, barriers_kT=None, mass=None,
+                  temperature=298.15):
     """Perfect-sink deposition on a wall (y = 0) in the linear shear u = G y, over
     0 < x < L. Particles enter at x = 0 flux-weighted (uniform concentration: density in
     y proportional to G y) on 0 < y < Y, with Y = ``height`` (default 2.5 delta,
@@ -99,7 +216,10 @@ def shear_sink_bd(key, n, diffusivity, shear_rate, length, dt=None, height=None,
 
     The mean flux over the wall is j = fraction * c0 G Y^2 / (2 L) per unit width
     (returned as ``value`` = j / c0), to compare with :func:`leveque_mean_flux`; ``position`` holds the capture x (the
-    local flux profile j(x) ~ x^{-1/3})."""
+    local flux profile j(x) ~ x^{-1/3}).
+
+    ``kappa`` (m/s) or ``barriers_kT`` + ``mass`` (kg): a partially absorbing wall
+    (module docstring: energy balance per arrival, otherwise reflected to the flow)."""
     _check_positive(diffusivity=diffusivity, shear_rate=shear_rate, length=length)
     if not (isinstance(n, (int, np.integer)) and n >= 1):
         raise ValueError(f"n must be an integer >= 1; got {n!r}")
@@ -113,6 +233,7 @@ def shear_sink_bd(key, n, diffusivity, shear_rate, length, dt=None, height=None,
     if math.sqrt(2.0 * diffusivity * dt) > 0.2 * delta:
         raise ValueError(f"dt must resolve the diffusion layer: sqrt(2 D dt) <= 0.2 delta, i.e. dt <= "
                          f"{(0.2 * delta) ** 2 / (2 * diffusivity):.3g} s; got {dt}")
+    preact = _reaction_setup(kappa, barriers_kT, mass, temperature, diffusivity, dt)
     k0, key = jax.random.split(key)
     y0 = Y * jnp.sqrt(jax.random.uniform(k0, (n,)))
     x0 = jnp.zeros((n,))
@@ -130,7 +251,11 @@ def shear_sink_bd(key, n, diffusivity, shear_rate, length, dt=None, height=None,
             if axial_diffusion:
                 dx = dx + s * jax.random.normal(k3, y.shape, y.dtype)
             x1 = x + dx
-            absorbed = alive & _bridge_absorbed(y, y1, D, dt, jax.random.uniform(k2, y.shape, y.dtype))
+            if preact is None:
+                absorbed = alive & _bridge_absorbed(y, y1, D, dt, jax.random.uniform(k2, y.shape, y.dtype))
+            else:
+                react, y1 = _robin_wall(y1, k2, preact)
+                absorbed = alive & react
             absorbed = absorbed & (x1 < L) & (x1 > 0.0)
             y1 = jnp.where(y1 > Y, 2.0 * Y - y1, y1)
             gone = alive & ~absorbed & ((x1 >= L) | (x1 <= 0.0))
