@@ -60,7 +60,7 @@ def test_robin_wall_uptake_matches_the_half_line_solution(kappa):
     # D c_y = kappa c at the wall, uniform c0 on a half-line: the uptake by time t is
     # (D/kappa)[exp(b^2) erfc(b) - 1 + 2b/sqrt(pi)], b = kappa sqrt(t/D). Dropping the
     # sqrt(pi) of the reaction probability lowers the uptake by 38 % (kappa 0.3) and
-    # 17 % (kappa 3), 7 and 14 standard errors; at dt = 1e-3 the first-order bias is
+    # 17 % (kappa 3), 14 and 12 standard errors; at dt = 1e-3 the first-order bias is
     # +2 to +4 %, at the 2.5e-4 used here within the statistics.
     from foulingjax.transport.sink import half_line_robin_bd, half_line_robin_uptake
 
@@ -103,3 +103,28 @@ def test_energy_balance_wall_per_arrival_equals_its_expectation_and_is_bounded()
         shear_sink_bd(jax.random.PRNGKey(0), 10, D, G, L, barriers_kT=[0.0], mass=m)
     with pytest.raises(ValueError, match="needs the particle mass"):
         shear_sink_bd(jax.random.PRNGKey(0), 10, D, G, L, barriers_kT=[10.0])
+
+
+def test_energy_balance_grain_in_the_happel_cell():
+    # the same energy-balance wall on a collector grain (1 um latex, 510 um glass beads,
+    # 4 m/day, diffusion only): per-arrival local barriers and the pool-mean rate give
+    # the same efficiency; it lies below the perfect sink (transport limit) and below
+    # the reaction limit eta_RL = 4 kappa / U (c = c0 all over the grain)
+    from foulingjax.transport.sink import energy_balance_kappa
+
+    ap, ac, f = 0.5e-6, 2.55e-4, 0.375
+    U = f * 4.0 / 86400
+    D = BOLTZMANN * 298.15 / (6 * math.pi * 8.9e-4 * ap)
+    delta = ac * (float(happel_parameter(f)) * U * 2 * ac / D) ** (-1 / 3)
+    m = 1055.0 * 4.0 / 3.0 * math.pi * ap**3
+    pool = np.linspace(9.0, 10.5, 32)  # eta_RL ~ the perfect sink: the mixed regime
+    kap = float(np.mean(np.asarray(energy_balance_kappa(pool, m))))
+    kw = dict(interception=False, dt=(0.15 * delta) ** 2 / (2 * D), chunk=200)
+    perfect = happel_sink_bd(jax.random.PRNGKey(3), 20000, ap, ac, f, U, **kw)
+    a = happel_sink_bd(jax.random.PRNGKey(3), 20000, ap, ac, f, U, barriers_kT=pool, mass=m, **kw)
+    b = happel_sink_bd(jax.random.PRNGKey(3), 20000, ap, ac, f, U, kappa=kap, **kw)
+    assert a.in_flight == 0 and b.in_flight == 0
+    assert abs(a.value - b.value) < 3 * math.hypot(a.value_se, b.value_se), (a.value, b.value)
+    for r in (a, b):
+        assert r.value < min(perfect.value, 4 * kap / U) - 2 * r.value_se, (r.value, perfect.value, 4 * kap / U)
+        assert r.value > 0.2 * min(perfect.value, 4 * kap / U)

@@ -290,7 +290,7 @@ def levich_happel_eta(particle_radius, collector_radius, porosity, approach_velo
 def happel_sink_bd(key, n, particle_radius, collector_radius, porosity, approach_velocity,
                    temperature=298.15, viscosity=8.9e-4, particle_density=None, fluid_density=998.0,
                    gravity=9.80665, interception=True, dt=None, window=None, window_scale=1.0, max_steps=200000,
-                   chunk=1000):
+                   chunk=1000, kappa=None, barriers_kT=None, mass=None):
     """Single-collector efficiency of a grain in the Happel cell by Brownian dynamics
     (module docstring). The flow is along +z and so is gravity (a downward-flow column),
     settling velocity v_s = 2 a_p^2 (rho_p - rho_f) g / (9 mu) (none if
@@ -303,7 +303,11 @@ def happel_sink_bd(key, n, particle_radius, collector_radius, porosity, approach
     (default: a_p + 12 diffusion-layer thicknesses a_c (A_s Pe)^{-1/3} + the settling
     displacement over a transit); particles outside carry a negligible capture
     probability (``window_scale`` = 2 leaves eta unchanged: ``foulingjax bench happel`` checks it). Then
-    eta_0 = fraction * 2 psi_w / (a_c^2 U), returned as ``value``."""
+    eta_0 = fraction * 2 psi_w / (a_c^2 U), returned as ``value``.
+
+    ``kappa`` (m/s) or ``barriers_kT`` + ``mass`` (kg): the grain's surface is the Robin
+    wall of the energy balance (module docstring); value / (perfect-sink value) is then
+    the attachment efficiency alpha of the cell."""
     from ..constants import BOLTZMANN
     from .flows import happel_coefficients
 
@@ -337,6 +341,7 @@ def happel_sink_bd(key, n, particle_radius, collector_radius, porosity, approach
     if math.sqrt(2.0 * D * dt) > 0.2 * delta:
         raise ValueError(f"dt must resolve the diffusion layer: sqrt(2 D dt) <= 0.2 a_c (A_s Pe)^(-1/3), i.e. dt <= "
                          f"{(0.2 * delta) ** 2 / (2 * D):.3g} s; got {dt}")
+    preact = _reaction_setup(kappa, barriers_kT, mass, temperature, D, dt)
     # injection: psi uniform in (0, psi_w) on the upstream cell surface (z < 0)
     ka, kb, key = jax.random.split(key, 3)
     sin2 = (psi_w / psi_b) * jax.random.uniform(ka, (n,))
@@ -359,8 +364,14 @@ def happel_sink_bd(key, n, particle_radius, collector_radius, porosity, approach
             x1 = x + 0.5 * (u0 + u1) * dt + s * jax.random.normal(ka, x.shape, x.dtype)
             r0 = jnp.sqrt(jnp.sum(x**2, -1))
             r1 = jnp.sqrt(jnp.sum(x1**2, -1))
-            absorbed = alive & _bridge_absorbed(r0 - r_abs, r1 - r_abs, D, dt,
-                                                jax.random.uniform(kb, r0.shape, x.dtype))
+            if preact is None:
+                absorbed = alive & _bridge_absorbed(r0 - r_abs, r1 - r_abs, D, dt,
+                                                    jax.random.uniform(kb, r0.shape, x.dtype))
+            else:  # Robin wall on the sphere r = r_abs, reflected radially (locally planar)
+                react, g1 = _robin_wall(r1 - r_abs, kb, preact)
+                absorbed = alive & react
+                x1 = x1 * ((r_abs + g1) / r1)[:, None]
+                r1 = r_abs + g1
             # the upstream cell surface (z < 0, inflow) reflects: the neighbouring cells hold
             # the same concentration (c = c0 there in the Happel model), so a particle that
             # diffuses out is replaced by one diffusing in; downstream (z > 0) it leaves
