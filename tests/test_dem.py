@@ -353,3 +353,49 @@ def test_sorted_neighbor_builder_matches_jax_md_pair_for_pair():
     # a crowded cell is reported as overflow, not silently truncated
     crowd = moved.at[:40].set(jnp.full((40, 3), 8.0) + 0.01 * jnp.arange(40.0)[:, None] / 40)
     assert bool(fast.update(nb_f, crowd).did_buffer_overflow)
+
+
+def test_gradient_through_a_collision_rollout():
+    # jax.grad through 2000 velocity-Verlet steps of a head-on Hooke collision (the
+    # neighbour list fixed: two particles). Analytic: v_rel' = e v_rel, so
+    # d v_rel' / d v0 = 2 e (v_rel = 2 v0). The pathwise gradient in v0 reaches it at
+    # first order in dt (the force switches on within one step of the true contact).
+    # In e it equals central differences of the same rollout; it stays about 9 % below
+    # the dt -> 0 value 0.2 at every dt, because the dashpot force c d(delta)/dt is
+    # nonzero when the contact opens and drops to zero there: a jump whose time moves
+    # with e, which a pathwise derivative does not see (README, DEM gradients).
+    from jax import lax
+
+    radius = 1e-3
+    parts = dem.make_particles(jnp.array([radius, radius]), 2500.0)
+    disp, shift = dem.make_space(jnp.asarray(BOX))
+    nfn = dem.make_neighbor_fn(disp, BOX, 2.0 * radius, 0.4 * radius)
+    c = 0.05
+    pos = jnp.array([[c - 1.02 * radius, c, c], [c + 1.02 * radius, c, c]])
+    nbrs = nfn.allocate(pos)
+    tc = dem.contact_time(dem.ContactLaw("hooke", stiffness=1e4, restitution=0.5), 0.5e-3,
+                          float(parts.mass[0]) / 2)
+
+    def make(div):
+        dt = tc / div
+        n = int(3 * tc / dt) + int(0.05e-3 / 0.1 / dt) + 20
+
+        def vrel(e, v0):
+            ff = dem.ForceField(contact=dem.ContactLaw("hooke", stiffness=1e4, restitution=e))
+            st = dem.init_state(pos, nbrs, 0, velocity=jnp.array([[1.0, 0, 0], [-1.0, 0, 0.0]]) * v0)
+            init, step = dem.velocity_verlet(ff, BOX, shift, parts, dt)
+            st = lax.fori_loop(0, n, lambda i, s: step(s), init(st))
+            return st.velocity[1, 0] - st.velocity[0, 0]
+
+        return jax.jit(vrel), jax.jit(jax.grad(vrel, argnums=(0, 1)))
+
+    errs = []
+    for div in (100, 200):
+        f, g = make(div)
+        ge, gv = (float(x) for x in g(0.5, 0.1))
+        errs.append(gv - 1.0)
+        h = 1e-6
+        fd_e = (float(f(0.5 + h, 0.1)) - float(f(0.5 - h, 0.1))) / (2 * h)
+        np.testing.assert_allclose(ge, fd_e, rtol=1e-3)
+        assert 0.17 < ge < 0.19  # the documented pathwise bias (0.2 as dt -> 0)
+    assert 1.7 < errs[0] / errs[1] < 2.3 and abs(errs[1]) < 0.06, errs
