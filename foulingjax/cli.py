@@ -1309,6 +1309,9 @@ def build_parser():
                                     "2-sigma bounds from the fit's covariance; prints a JSON list.")
     pr.add_argument("result", help="RESULT.h5 written by foulingjax fit")
     pr.add_argument("conditions", help="CONDITIONS.csv")
+    # the contract is `predict RESULT.h5 CONDITIONS.csv --json`: JSON is the only
+    # output, the flag is accepted so that scripts written to the contract run
+    pr.add_argument("--json", action="store_true", help="print the JSON list (the default and only output)")
     pr.set_defaults(func=cmd_predict)
     return p
 

@@ -97,7 +97,7 @@ def test_fit_and_predict_cli_on_real_config(capsys, tmp_path):
     assert len(r["prediction"]) == 2 and any("Li" in ln for ln in r["provenance"])
     conds = tmp_path / "c.csv"
     conds.write_text("medium,colloid_um,velocity_mday,IS_mM\nglass,1.1,8.0,20\n")
-    assert main(["predict", str(out), str(conds)]) == 0
+    assert main(["predict", str(out), str(conds), "--json"]) == 0  # the contract's spelling
     recs = json.loads(capsys.readouterr().out)
     a = recs[0]
     assert a["alpha_lower"] <= a["alpha"] <= a["alpha_upper"]

@@ -246,6 +246,11 @@ def load_column_problem(config_path, text=None) -> ColumnProblem:
     if not conds:
         raise ValueError(f"{config_path}: no column condition matches {sel}")
     conds = sorted((_complete_condition(c, zetas) for c in conds), key=lambda c: c["IS_mM"])
+    transport = data_cfg.get("transport", "tufenkji-elimelech")
+    if transport not in TRANSPORT_MODELS:
+        raise ValueError(f"data.transport must be one of {', '.join(TRANSPORT_MODELS)}; got {transport!r}")
+    factors = favourable_transport_factors(ds) if transport == "favourable-columns" else None
+    conds = [apply_transport(c, factors) for c in conds]  # eta0 first: the observed alpha uses it
     lg = np.asarray([columns.plateau(ds, c["condition_id"])[0] for c in conds])
     sig_lg = float(data_cfg["sigma_log10"])
     # least squares in log10 alpha (alpha spans decades): alpha is proportional to
@@ -274,17 +279,8 @@ def load_column_problem(config_path, text=None) -> ColumnProblem:
             hi = p.value if p.fixed or p.upper is None else p.upper
             if not (0.0 < lo <= hi <= 1.0):
                 raise ValueError(f"parameters.secondary_retention must lie in (0, 1]; got bounds [{lo}, {hi}]")
-    pred = [_complete_condition(dict(c), zetas) for c in cfg.get("predict", {}).get("conditions", [])]
-    transport = data_cfg.get("transport", "tufenkji-elimelech")
-    if transport not in TRANSPORT_MODELS:
-        raise ValueError(f"data.transport must be one of {', '.join(TRANSPORT_MODELS)}; got {transport!r}")
-    factors = favourable_transport_factors(ds) if transport == "favourable-columns" else None
-    if factors is not None:
-        conds = [apply_transport(c, factors) for c in conds]
-        pred = [apply_transport(c, factors) for c in pred]
-        # the observed alpha was derived with TE's eta0: re-derive it with the corrected one
-        alpha_obs = np.asarray([float(log10_c_c0_to_alpha(x, c)) for x, c in zip(lg, conds)])
-        vals = np.log10(alpha_obs)
+    pred = [apply_transport(_complete_condition(dict(c), zetas), factors)
+            for c in cfg.get("predict", {}).get("conditions", [])]
     return ColumnProblem(name=cfg.get("name", config_path.stem), conditions=conds, data=np.asarray(vals),
                          sigma=np.asarray(sig), uncertainty_note=data_cfg.get("sigma_note", ""),
                          pset=ParameterSet(pars), model=model, n_window=int(num.get("n_window", 8)),

@@ -31,8 +31,8 @@ With ``kappa`` (a surface reaction rate, m/s) or ``barriers_kT`` (a pool of barr
 heights of local surface realisations) the wall of :func:`shear_sink_bd` is a Robin
 boundary D dc/dy = kappa c: a particle whose step ends below the wall has *reached the
 interaction zone*; it deposits with probability P = kappa sqrt(pi dt / D) (Erban and
-Chapman 2007, Phys. Biol. 4, 16: the reflection probability of a Gaussian-step BD that
-reproduces the Robin constant kappa to leading order in dt; P must stay well below 1:
+Chapman 2007, Phys. Biol. 4, 16: the probability, at each arrival of a Gaussian-step BD,
+that reproduces the Robin constant kappa to leading order in dt; P must stay well below 1:
 refused above 0.3) and is otherwise reflected back into the flow. The energy balance of
 seed 000 gives kappa: the one-way thermal flux of Brownian particles through a plane per
 unit concentration is v_th = sqrt(kT / (2 pi m)) (flux-weighted Maxwellian), of which
@@ -111,9 +111,9 @@ def energy_balance_kappa(barrier_kT, mass, temperature=298.15):
     """Surface reaction rate (m/s) of the energy balance: exp(-E_b/kT) sqrt(kT / (2 pi m))
     (module docstring)."""
     from ..constants import BOLTZMANN
+    from ..deposition import attachment_probability
 
-    return jnp.exp(-jnp.maximum(jnp.asarray(barrier_kT), 0.0)) * jnp.sqrt(
-        BOLTZMANN * temperature / (2.0 * jnp.pi * mass))
+    return attachment_probability(jnp.asarray(barrier_kT)) * jnp.sqrt(BOLTZMANN * temperature / (2.0 * jnp.pi * mass))
 
 
 def robin_reaction_probability(kappa, diffusivity, dt):
