@@ -6,6 +6,7 @@ parameter, finiteness at the edges, the config's checks, and unidentified parame
 in the Gauss-Newton intervals."""
 
 import math
+import re
 from pathlib import Path
 
 import jax
@@ -148,8 +149,7 @@ def test_config_checks(tmp_path):
     for name, (text, msg) in cases.items():
         cfg = tmp_path / f"{name}.toml"
         cfg.write_text(text)
-        with pytest.raises(ValueError, match=msg.replace("[", r"\[").replace("(", r"\(").replace("]", r"\]")
-                           .replace(")", r"\)")):
+        with pytest.raises(ValueError, match=re.escape(msg)):
             load_column_problem(cfg)
 
 

@@ -145,8 +145,8 @@ def favourable_transport_factors(ds):
     for c in columns.conditions(ds, chemistry="favorable"):
         lg = columns.plateau(ds, c["condition_id"])[0]
         cc = _complete_condition(dict(c, zeta_colloid_mV=0.0, zeta_collector_mV=0.0), None)
-        eta_meas = float(log10_c_c0_to_alpha(lg, cc)) * cc["eta0"]  # alpha = 1: eta = alpha_apparent eta0
-        out.setdefault((c["medium"], c["velocity_mday"]), []).append(eta_meas / cc["eta0"])
+        # alpha = 1 there, so the apparent alpha with TE's eta0 is eta_measured / eta0_TE
+        out.setdefault((c["medium"], c["velocity_mday"]), []).append(float(log10_c_c0_to_alpha(lg, cc)))
     return {k: float(np.mean(v)) for k, v in out.items()}
 
 
@@ -351,7 +351,7 @@ def run_column_fit(problem: ColumnProblem, method="lbfgs", maxiter=60, starts=1,
                              for p in pset.parameters])
     res.n_evaluations = n_eval
     res.resizes = rnd
-    unc = gauss_newton(rfn, problem.pset, res.z, data=draws)
+    unc = gauss_newton(rfn, problem.pset, res.z, data=draws, pinned=res.pinned)
     v = {k: jnp.asarray(x) for k, x in res.values.items()}
     fitted = np.asarray([float(column_log10_alpha(v, c, problem, draws, w)) for c in problem.conditions])
     smooth = np.asarray([float(smooth_log10_alpha(v, c, problem)) for c in problem.conditions])
@@ -404,10 +404,10 @@ def result_tree(problem, res, unc, fitted, smooth, window, config_path):
     v = {k: jnp.asarray(x) for k, x in res.values.items()}
     parts = np.asarray([[float(x) for x in column_log10_alpha(v, c, problem, window[1], window[0], parts=True)]
                         for c in problem.conditions])
-    level = "attachment (energy balance, rough surface, seed 000) + Tufenkji-Elimelech transport"
-    if problem.secondary_minimum is not None:
-        level = ("attachment (energy balance, rough surface, seed 000; secondary-minimum retention, Maxwell "
-                 "model x f_ret) + Tufenkji-Elimelech transport")
+    level = "attachment (energy balance, rough surface, seed 000"
+    level += "; secondary-minimum retention, Maxwell model x f_ret)" if problem.secondary_minimum else ")"
+    level += (" + Tufenkji-Elimelech transport corrected by the favourable columns" if problem.transport_factors
+              else " + Tufenkji-Elimelech transport")
     params = {}
     for p in problem.pset.parameters:
         if p.fixed:
@@ -437,10 +437,7 @@ def result_tree(problem, res, unc, fitted, smooth, window, config_path):
         "n_evaluations": res.n_evaluations,
         "wall_time_s": res.wall_time_s,
         "at_bounds": list(getattr(res, "at_bounds", [])),
-        # a parameter pinned at a bound also has a vanishing Jacobian there: it is reported
-        # at its bound, not as unidentified
-        "unidentified": [n for n in (unc.unidentified or [])
-                         if n not in {b.split(" (")[0] for b in getattr(res, "at_bounds", [])}],
+        "unidentified": list(unc.unidentified or []),
         "n_window": int(window[0]),
         "asperity_slots": int(window[1].u.shape[-1]),
         "uncertainty_model": problem.uncertainty_note,

@@ -99,6 +99,8 @@ class FitResult:
     starts: list = field(default_factory=list)
     #: free parameters pinned at a bound at the optimum ("name (lower|upper)")
     at_bounds: list = field(default_factory=list)
+    #: the same parameters by name alone
+    pinned: list = field(default_factory=list)
 
     @property
     def reduced_chi2(self):
@@ -285,8 +287,9 @@ def fit(residual_fn, pset: ParameterSet, method="lbfgs", maxiter=500, gtol=1e-8,
         gfin = _lbfgs_step(residual_fn, tuple(pset.parameters))[2](jnp.asarray(z), data)
     else:
         gfin = jax.jit(jax.grad(f))(jnp.asarray(z))
-    _, pinned = pset.at_bounds(z, gfin)
+    pmask, pinned = pset.at_bounds(z, gfin)
     return FitResult(values=values, z=np.asarray(z), chi2=float(val), n_data=n_data,
                      n_free=len(pset.free), converged=bool(conv), message=msg,
                      n_evaluations=total_eval, iterations=total_it,
-                     wall_time_s=time.perf_counter() - t0, method=method, starts=runs, at_bounds=pinned)
+                     wall_time_s=time.perf_counter() - t0, method=method, starts=runs, at_bounds=pinned,
+                     pinned=[p.name for p, m in zip(pset.free, pmask) if m])

@@ -155,7 +155,7 @@ def run_resuspension_fit(problem, maxiter=60, starts=1, method="lbfgs", checkpoi
         sigma = problem.sigma({k: jnp.asarray(x) for k, x in res.values.items()})
     # chi2 and intervals with the final weights
     data = (sigma, problem.evaluator.setup)
-    unc = gauss_newton(rfn, pset, res.z, data=data)
+    unc = gauss_newton(rfn, pset, res.z, data=data, pinned=res.pinned)
     res.chi2 = float(jnp.sum(rfn({k: jnp.asarray(x) for k, x in res.values.items()}, data) ** 2))
     res.n_evaluations = n_eval
     res.wall_time_s = time.perf_counter() - t0

@@ -53,9 +53,11 @@ def _all_residuals(residual_fn, pset, data=None):
 
 
 def gauss_newton(residual_fn, pset: ParameterSet, z_hat, scale_by_chi2=False, k=2.0,
-                 data=None) -> Uncertainty:
+                 data=None, pinned=()) -> Uncertainty:
     """Gauss-Newton covariance at the optimum ``z_hat`` (forward-mode Jacobian: the
-    number of parameters is small)."""
+    number of parameters is small). ``pinned``: names of parameters the fit left at a
+    bound (``FitResult.pinned``); their Jacobian also vanishes there, and they are
+    reported at their bound rather than as unidentified (same whole-range interval)."""
     z_hat = jnp.asarray(z_hat)
 
     def rz(z, d):
@@ -90,7 +92,8 @@ def gauss_newton(residual_fn, pset: ParameterSet, z_hat, scale_by_chi2=False, k=
     return Uncertainty(names=pset.names, cov_z=cov_z, cov=cov, corr=corr,
                        std={nm: float(s) for nm, s in zip(pset.names, sd)},
                        intervals=intervals, reduced_chi2=red,
-                       unidentified=[prm.name for i, prm in enumerate(pset.free) if not ident[i]])
+                       unidentified=[prm.name for i, prm in enumerate(pset.free)
+                                     if not ident[i] and prm.name not in pinned])
 
 
 def profile_likelihood(residual_fn, pset: ParameterSet, name, grid, z_hat, maxiter=200, gtol=1e-8,
