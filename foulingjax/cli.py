@@ -1036,7 +1036,8 @@ def cmd_run_pore_clogging(a):
 
     scene = _load_scene(a, PoreScene, ("volume_fraction", "f_pp", "f_pw", "velocity", "n_max", "seed",
                                        "v_inj_max", "k_stop", "capture_gap", "dt", "grid_spacing",
-                                       "coupling_interval", "snapshots", "pore_width", "debye_length"),
+                                       "coupling_interval", "snapshots", "pore_width", "debye_length",
+                                       "coordination_at", "injection_distance", "inlet_barrier"),
                         (), "run pore-clogging")
     _jax(True)
     from .io import write_h5
@@ -1044,7 +1045,8 @@ def cmd_run_pore_clogging(a):
 
     res = run_pore_clogging(scene, progress=_progress("run pore-clogging"))
     res["model"] = ("overdamped DEM (jax-md neighbour lists) with seed 001 DLVO and non-overlap forces, "
-                    "irreversible adhesion, two-way coupled mesh-scale Darcy/Kozeny-Carman fluid")
+                    "irreversible adhesion, two-way coupled mesh-scale Darcy/Kozeny-Carman fluid (deposit as solid "
+                    "fraction, suspended particles through their drag reaction), particle-tight inlet plane")
     write_h5(a.out, h5_tree(res))
     if a.plot:
         plot_clogging(res, a.plot, title=f"pore clogging: phi0 = {scene.volume_fraction}, F_pp = {scene.f_pp} F_h, "
@@ -1086,6 +1088,8 @@ def _print_clogging(a, res, scene):
             "coordination_histogram": np.asarray(res["coordination_histogram"]).tolist(),
             "mean_coordination": res["mean_coordination"], "deposit_porosity": res["deposit_porosity"],
             "v_inj_first_capture": res["v_inj_first_capture"], "stop_reason": res["stop_reason"],
+            **{k: (np.asarray(res[k]).tolist() if k.startswith("coordination") and res[k] is not None else res[k])
+               for k in ("coordination_histogram_at_n", "mean_coordination_at_n", "v_inj_at_n") if k in res},
             "n_capped_steps": res.get("n_capped_steps", 0), "wall_time_s": res["wall_time_s"],
             "result_file": a.out, "plot": a.plot or None}))
         return
@@ -1194,7 +1198,8 @@ def build_parser():
     rp = rsub.add_parser("pore-clogging", help="seed 001 pore: colloids with DLVO forces clogging a pore (DEM + Darcy)",
                          description="Colloids injected at a volume fraction flow towards a pore (seed 001: "
                                      "40.32a x 24.96a x 10.24a, pore/particle 4, periodic across), with the seed "
-                                     "001 DLVO forces (repulsion F_pp, F_pw in units of F_h = 6 pi mu a U_ref), "
+                                     "001 DLVO forces (repulsion F_pp, F_pw in units of the seed's force scale F_h, "
+                                     "here 0.065 x 6 pi mu a U_ref from the seed's sec. 4.3 critical velocity), "
                                      "irreversible adhesion on contact, overdamped DEM on jax-md neighbour lists "
                                      "and a two-way coupled Darcy/Kozeny-Carman fluid. Writes HDF5 time series "
                                      "(v_inj, n_attached, k_over_k0, additional resistance, coordination numbers, "
@@ -1216,6 +1221,14 @@ def build_parser():
     rp.add_argument("--pore-width", type=float, default=None, help="pore width in a (default 8: pore/particle 4)")
     rp.add_argument("--debye-length", type=float, default=None,
                     help="Debye length in a (default 4: the seed's interaction distance 4a)")
+    rp.add_argument("--coordination-at", type=int, default=None,
+                    help="also report the coordination histogram when this many particles are attached "
+                         "(default 100, as seed 001 figs 9-10)")
+    rp.add_argument("--injection-distance", type=float, default=None,
+                    help="smallest centre distance of an injected particle to the others, in a (default 2.05)")
+    rp.add_argument("--no-inlet-barrier", dest="inlet_barrier", action="store_const", const=False, default=None,
+                    help="let particles leave upstream through the inlet plane (default: the inlet is "
+                         "particle-tight, fluid-permeable)")
     rp.add_argument("--seed", type=int, default=None, help="random seed (default 0)")
     _add_scene_outputs(rp, "pore_clogging", laws=False)
     rp.set_defaults(func=cmd_run_pore_clogging)

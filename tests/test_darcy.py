@@ -79,3 +79,53 @@ def test_permeability_gradient_through_the_solve_matches_finite_differences():
     g0 = jax.grad(k_of)(1e-4, s0)
     g1 = jax.grad(k_of)(1.2, s0)
     assert np.isfinite(float(g0)) and np.isfinite(float(g1))
+
+
+def test_body_force_drives_darcy_flow_and_superposes_with_the_pressure_drop():
+    """u = (k/mu)(f - grad p): a uniform force along the flow axis drives k f / mu with
+    no pressure drop, one along a periodic side axis drives k f_y / mu there too; the
+    flow rate adds to the pressure-driven one (linearity)."""
+    g = darcy.DarcyGrid((6, 5, 4), (3.0, 2.0, 1.0), axis=0, periodic=(False, True, False))
+    k, mu = jnp.full(g.shape, 0.7), 2.0
+    f = jnp.zeros(g.shape + (3,)).at[..., 0].set(3.0).at[..., 1].set(1.5)
+    r = darcy.darcy_solve(k, g, viscosity=mu, dp=0.0, body_force=f, tol=1e-12)
+    np.testing.assert_allclose(np.asarray(r.velocity[..., 0]), 0.7 * 3.0 / mu, rtol=1e-9)
+    np.testing.assert_allclose(np.asarray(r.velocity[..., 1]), 0.7 * 1.5 / mu, rtol=1e-9)
+    np.testing.assert_allclose(np.asarray(r.velocity[..., 2]), 0.0, atol=1e-9)
+    assert float(r.flow_rate) == pytest.approx(0.7 * 3.0 / mu * 2.0 * 1.0, rel=1e-9)
+    both = darcy.darcy_solve(k, g, viscosity=mu, dp=1.5, body_force=f, tol=1e-12)
+    alone = darcy.darcy_solve(k, g, viscosity=mu, dp=1.5, tol=1e-12)
+    assert float(both.flow_rate) == pytest.approx(float(alone.flow_rate + r.flow_rate), rel=1e-9)
+
+
+def test_suspension_flow_momentum_balance():
+    """Two-way momentum coupling: particles that move with the fluid leave the flow and
+    the pressure drop as they are; particles held in place (one per cell, at the cell
+    centres so that CIC is exact) resist it so that the pressure drop grows to
+    Q L / A (mu/k + c/eps), c = gamma / V_cell: the pressure force on the fluid
+    balances its Darcy resistance plus the drag of the held particles."""
+    g = darcy.DarcyGrid((6, 4, 4), (3.0, 2.0, 2.0), axis=0, periodic=(False, True, True))
+    h = np.asarray(g.spacing)
+    cc = np.stack(np.meshgrid(*[(np.arange(m) + 0.5) * hh for m, hh in zip(g.shape, h)], indexing="ij"), -1)
+    pos = jnp.asarray(cc.reshape(-1, 3))
+    n = pos.shape[0]
+    k, mu, eps, gam, Q = 0.8, 1.5, 0.7, 2.0, 3.0
+    perm = jnp.full(g.shape, k)
+    por = jnp.full(g.shape, eps)
+    A, L = 4.0, 3.0
+    ones = jnp.ones(n)
+    # clean flow: interstitial u/eps = Q / (A eps)
+    u0, cond0, dp0 = darcy.suspension_flow(perm, por, g, pos, gam * ones, jnp.zeros((n, 3)), 0.0 * ones, Q,
+                                           viscosity=mu, tol=1e-12)
+    assert float(dp0) == pytest.approx(Q * L * mu / (A * k), rel=1e-9)
+    v = jnp.zeros((n, 3)).at[:, 0].set(Q / (A * eps))
+    u1, cond1, dp1 = darcy.suspension_flow(perm, por, g, pos, gam * ones, v, ones, Q, viscosity=mu, tol=1e-12)
+    assert float(dp1) == pytest.approx(float(dp0), rel=1e-9)
+    np.testing.assert_allclose(np.asarray(u1), np.asarray(u0), atol=1e-9)
+    u2, cond2, dp2 = darcy.suspension_flow(perm, por, g, pos, gam * ones, jnp.zeros((n, 3)), ones, Q,
+                                           viscosity=mu, tol=1e-12)
+    c = gam / float(np.prod(h))
+    assert float(dp2) == pytest.approx(Q * L / A * (mu / k + c / eps), rel=1e-9)
+    assert float(cond2 / cond0) == pytest.approx(float(dp0 / dp2), rel=1e-12)
+    # the interstitial velocity still carries the imposed flux
+    np.testing.assert_allclose(np.asarray(u2[..., 0]) * eps, Q / A, rtol=1e-9)

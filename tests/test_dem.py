@@ -399,3 +399,33 @@ def test_gradient_through_a_collision_rollout():
         np.testing.assert_allclose(ge, fd_e, rtol=1e-3)
         assert 0.17 < ge < 0.19  # the documented pathwise bias (0.2 as dt -> 0)
     assert 1.7 < errs[0] / errs[1] < 2.3 and abs(errs[1]) < 0.06, errs
+
+
+def test_barrier_plane_holds_particles_by_contact_only():
+    """A barrier (particle-tight, fluid-permeable plane, e.g. a flow inlet) stops a
+    particle that the fluid drives into it at the overlap where the Hooke spring balances
+    the Stokes drag, k delta = 6 pi mu R u, and neither fixes it (irreversible adhesion)
+    nor applies the extra wall force; the same plane as a wall captures it."""
+    R, mu, u, k = 1.0, 1.0, -0.5, 1e3
+    box = (50.0, 50.0, 50.0)
+    _, shift = dem.make_space(jnp.asarray(box))
+    parts = dem.make_particles(jnp.array([R]), 1.0)
+    plane = dem.Plane((5.0, 0.0, 0.0), (1.0, 0.0, 0.0))
+    drag = dem.Drag(viscosity=mu, fluid_velocity=lambda x, ug: jnp.broadcast_to(jnp.array([u, 0.0, 0.0]), x.shape))
+    # a strongly repulsive wall force that would stop the particle 10 R away if it acted
+    wf = lambda h, r: 1e3 * jnp.exp(-h)  # noqa: E731
+    law = dem.ContactLaw("hooke", stiffness=k, restitution=1.0)
+    idx = jnp.zeros((1, 0), jnp.int32)
+    pos = jnp.array([[9.0, 25.0, 25.0]])
+
+    def run(ff):
+        st = dem.init_state(pos, type("NB", (), {"idx": idx})(), len(ff.walls), fluid=jnp.zeros((1, 3)))
+        _, step = dem.overdamped(ff, box, shift, parts, 1e-3, max_step=0.05, stick_gap=0.02)
+        return jax.jit(lambda s: jax.lax.fori_loop(0, 20000, lambda i, c: step(c), s))(st)
+
+    st = run(dem.ForceField(contact=law, barriers=(plane,), wall_force=wf, range=20.0, drag=drag))
+    delta = 6 * np.pi * mu * R * abs(u) / k
+    assert not bool(st.fixed[0])
+    assert float(st.position[0, 0]) == pytest.approx(5.0 + R - delta, rel=1e-5)
+    st = run(dem.ForceField(contact=law, walls=(plane,), range=20.0, drag=drag))
+    assert bool(st.fixed[0]) and float(st.position[0, 0]) < 5.0 + R + 0.02

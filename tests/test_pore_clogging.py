@@ -58,24 +58,31 @@ def test_particles_are_conserved_and_capture_starts_when_they_reach_the_pore():
     assert np.all(res["k_over_k0"] <= 1.0 + 1e-6)
 
 
-def test_higher_volume_fraction_clogs_sooner_dendrites_and_repulsion_delays_capture():
+def test_higher_volume_fraction_clogs_sooner_and_adhesive_deposits_are_dendritic():
     base = dict(v_inj_max=1.5, snapshots=0)
     lo = run_pore_clogging(PoreScene(volume_fraction=0.05, n_max=250, **base))
     hi = run_pore_clogging(PoreScene(volume_fraction=0.2, n_max=700, **base))
     # seed 001 sec 3.1: at the same injected volume, phi_0 = 20 % has attached more and
     # lost more permeability than 5 %
+    assert lo["v_inj_first_capture"] is not None
     assert hi["n_attached"][-1] > 2 * max(lo["n_attached"][-1], 1)
     assert hi["k_over_k0"][-1] < lo["k_over_k0"][-1] < 1.0
     # purely adhesive deposits are dendritic (seed 001 sec 4.2: coordination mostly 2)
     h = np.asarray(hi["coordination_histogram"])
     assert np.argmax(h) in (1, 2) and hi["mean_coordination"] < 2.5
-    # seed 001 sec 3.2 / fig 7: strong repulsion delays capture. At phi_0 = 10 % and
-    # F_pp = F_pw = 30 F_h nothing has attached by the injected volume at which even the
-    # 5 % adhesive suspension has (at 20 % the repulsive network ejects particles onto
-    # the walls early: see the closing note)
-    rep = run_pore_clogging(PoreScene(volume_fraction=0.1, f_pp=30.0, f_pw=30.0, n_max=350, **base))
-    assert lo["v_inj_first_capture"] is not None
-    assert rep["n_attached"][-1] == 0
+
+
+def test_inlet_plane_keeps_a_repulsive_suspension_in_the_domain():
+    """Before anything can reach the outlet (V_inj = 0.3: t = 6 a/U, while the outlet is
+    40 a away) every injected particle is still in the domain, also when F_pp = 30 F_h
+    pushes the suspension apart; without the particle-tight inlet plane the repulsion
+    pushes fresh particles back out upstream."""
+    kw = dict(volume_fraction=0.1, f_pp=30.0, f_pw=30.0, v_inj_max=0.3, snapshots=0, n_max=200)
+    r = run_pore_clogging(PoreScene(**kw))
+    assert r["n_injected"][-1] > 30
+    np.testing.assert_array_equal(r["n_in_domain"], r["n_injected"])
+    leak = run_pore_clogging(PoreScene(**kw, inlet_barrier=False))
+    assert leak["n_in_domain"][-1] < 0.8 * leak["n_injected"][-1]
 
 
 def test_cli_pore_clogging_json_contract(tmp_path):

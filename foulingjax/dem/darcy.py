@@ -39,7 +39,7 @@ from jax.scipy.sparse.linalg import cg
 
 __all__ = ["kozeny_carman", "cell_permeability", "DarcyGrid", "darcy_solve", "DarcyResult",
            "solid_fraction_cic", "sphere_solid_fraction", "fcc_pack_seed002",
-           "interpolate_velocity"]
+           "interpolate_velocity", "suspension_flow"]
 
 
 def kozeny_carman(porosity, diameter, kozeny=5.0):
@@ -93,10 +93,13 @@ def _shift(a, axis, s, periodic):
     return out
 
 
-def darcy_solve(perm, grid: DarcyGrid, viscosity=1.0, dp=1.0, tol=1e-10, maxiter=5000):
+def darcy_solve(perm, grid: DarcyGrid, viscosity=1.0, dp=1.0, tol=1e-10, maxiter=5000, body_force=None):
     """Solve the Darcy pressure on ``grid`` for cell permeabilities ``perm`` (m^2) and a
     pressure drop ``dp`` (Pa) between the inlet (low index) and outlet faces of
-    ``grid.axis``. Returns :class:`DarcyResult`."""
+    ``grid.axis``. ``body_force``: optional (nx, ny, nz, 3) force density on the fluid
+    (N/m^3, e.g. the reaction of the drag on suspended particles), entering Darcy's law
+    as u = -(k/mu)(grad p - f); its face values are the means of the two cells'.
+    Returns :class:`DarcyResult`."""
     perm = jnp.asarray(perm)
     h = grid.spacing
     ax = grid.axis
@@ -131,11 +134,27 @@ def darcy_solve(perm, grid: DarcyGrid, viscosity=1.0, dp=1.0, tol=1e-10, maxiter
         per = grid.periodic[a] if a != ax else False
         diag = diag + G[a] + _shift(G[a], a, -1, per)
     b = g_in * dp
+    # body-force fluxes: S[a] across face i+1/2 (k_face A / mu) f_face = G[a] h[a] f_face;
+    # at the inlet/outlet faces the cell's own k and f over the half cell
+    S, s_in, s_out = [0.0] * 3, 0.0, 0.0
+    if body_force is not None:
+        f = jnp.asarray(body_force)
+        for a in range(3):
+            per = grid.periodic[a] if a != ax else False
+            fa = f[..., a]
+            S[a] = G[a] * h[a] * 0.5 * (fa + _shift(fa, a, 1, per))
+            b = b - (S[a] - _shift(S[a], a, -1, per))
+        sb = perm * area[ax] / viscosity * f[..., ax]
+        s_in = jnp.where(pos == 0, sb, 0.0)
+        s_out = jnp.where(pos == n - 1, sb, 0.0)
+        b = b + s_in - s_out
     # scale: solve for p / dp with a Jacobi preconditioner
     p, _ = cg(matvec, b, x0=jnp.full(perm.shape, 0.5 * dp) * (1.0 - (pos + 0.5) / n) * 2.0,
               tol=tol, maxiter=maxiter, M=lambda r: r / diag)
-    res = jnp.sqrt(jnp.sum((matvec(p) - b) ** 2) / jnp.sum(b**2))
-    q = jnp.sum(g_out * p)
+    bb = jnp.sum(b**2)
+    rr = jnp.sum((matvec(p) - b) ** 2)
+    res = jnp.sqrt(jnp.where(bb > 0, rr / jnp.where(bb > 0, bb, 1.0), rr))
+    q = jnp.sum(g_out * p + s_out)
     L = grid.lengths[ax]
     A = grid.lengths[(ax + 1) % 3] * grid.lengths[(ax + 2) % 3]
     k_eff = viscosity * q * L / (A * dp)
@@ -143,15 +162,45 @@ def darcy_solve(perm, grid: DarcyGrid, viscosity=1.0, dp=1.0, tol=1e-10, maxiter
     vel = []
     for a in range(3):
         per = grid.periodic[a] if a != ax else False
-        flux = G[a] * (p - _shift(p, a, 1, per))       # face i+1/2
+        flux = G[a] * (p - _shift(p, a, 1, per)) + S[a]  # face i+1/2
         if a == ax:
-            f_lo = _shift(flux, a, -1, False) + g_in * (dp - p)
-            f_hi = flux + g_out * p
+            f_lo = _shift(flux, a, -1, False) + g_in * (dp - p) + s_in
+            f_hi = flux + g_out * p + s_out
         else:
             f_lo = _shift(flux, a, -1, per)
             f_hi = flux
         vel.append(0.5 * (f_lo + f_hi) / area[a])
     return DarcyResult(p, q, k_eff, jnp.stack(vel, axis=-1), res)
+
+
+def suspension_flow(perm, porosity, grid: DarcyGrid, positions, drag_coeff, velocities, mask, flux,
+                    viscosity=1.0, tol=1e-8):
+    """Darcy flow at an imposed flux through the inlet with suspended particles pushing
+    on the fluid (two-way momentum coupling of the unresolved CFD-DEM kind): each particle
+    with ``mask`` > 0 feels the drag gamma (u/eps - v) (u the superficial velocity, eps
+    the cell ``porosity``, v its velocity) and the fluid feels the reaction. Spread on
+    the grid by CIC (c = sum gamma / V_cell, c v = sum gamma v / V_cell), Darcy's law
+    0 = -grad p - (mu/k) u + c (v - u/eps) is solved for u implicitly in u and with the
+    particle velocities given (the last step's, in a DEM loop; the map from the old to
+    the new fluid velocity is then a contraction, k c/eps / (mu + k c/eps) < 1):
+    u = (k'/mu)(-grad p + c v), k' = k / (1 + k c / (mu eps)). The pressure drop that
+    carries ``flux`` comes from superposing a unit-drop solve and a force-only solve.
+
+    Particles moving with the fluid (v = u/eps) leave the flow as it is; held particles
+    (v = 0) resist it with their Stokes drag. Returns (interstitial velocity (nx, ny,
+    nz, 3), flux per unit pressure drop (the apparent conductance, k/k0 = its ratio to
+    the particle-free value), pressure drop)."""
+    c = solid_fraction_cic(positions, drag_coeff, grid, mask=mask)
+    cv = jnp.stack([solid_fraction_cic(positions, drag_coeff * velocities[:, i], grid, mask=mask)
+                    for i in range(3)], -1)
+    k_eff = perm / (1.0 + perm * c / (viscosity * porosity))
+    r1 = darcy_solve(k_eff, grid, viscosity=viscosity, dp=1.0, tol=tol)
+    r2 = darcy_solve(k_eff, grid, viscosity=viscosity, dp=0.0, tol=tol, body_force=cv)
+    # the particles could at most carry the whole flux themselves (dp -> 0); the imposed
+    # flux is never reversed here
+    dp = jnp.maximum((flux - r2.flow_rate) / r1.flow_rate, 1e-6 * flux / r1.flow_rate)
+    u = (dp * r1.velocity + r2.velocity) / porosity[..., None]
+    return u, flux / dp, dp
 
 
 def _cic_stencil(positions, grid: DarcyGrid):

@@ -129,7 +129,12 @@ class ForceField:
     001 (evaluated where h < ``range``); gravity: acceleration vector with buoyancy
     folded in (m/s^2) or None; drag: :class:`Drag` or None; backend: "auto", "native" or
     "xla", the pair kernel (:mod:`foulingjax.dem.native`: a fused C++ kernel on the CPU
-    for the Hooke law without an extra pair force; "auto" uses it where it applies).
+    for the Hooke law without an extra pair force; "auto" uses it where it applies);
+    barriers: SDF walls that act on the particles through the normal part of
+    ``wall_law`` only (frictionless, no history), with no ``wall_force`` and no
+    irreversible adhesion or freezing: a particle-tight but fluid-permeable surface such
+    as the inlet plane of a flow domain, which keeps particles that the suspension's
+    repulsion pushes upstream inside the domain.
     """
 
     contact: ContactLaw = ContactLaw()
@@ -141,6 +146,7 @@ class ForceField:
     gravity: Optional[tuple] = None
     drag: Optional[Drag] = None
     backend: str = "auto"
+    barriers: tuple = ()
 
     @property
     def wall_law(self):
@@ -348,6 +354,8 @@ def make_force_fn(field_: ForceField, box, particles: Particles):
     law = field_.contact
     wlaw = field_.wall_law
     walls = tuple(field_.walls)
+    barriers = tuple(field_.barriers)
+    blaw = wlaw._replace(friction=0.0)
     radius, mass = particles.radius, particles.mass
     lengths = tuple(None if b is None else float(b) for b in box)
 
@@ -437,6 +445,16 @@ def make_force_fn(field_: ForceField, box, particles: Particles):
                                              for c in wtq], 1)
                 whist = jnp.stack([jnp.where(wmask, c, 0.0) for c in wh])
             wtouch = wtouch & wmask
+        if barriers:
+            sb, bn = wall_distances(barriers, pos)             # (N, B), (N, B, 3)
+            bn = tuple(bn[..., c] for c in range(3))
+            rb = radius[:, None]
+            bv = tuple(V[c][:, None] + 0.0 * sb for c in range(3))
+            zero = tuple(0.0 * sb for _ in range(3))
+            bf, _, _, _ = cv.contact_force(blaw, bn, rb - sb, bv, rb, rb, mass[:, None], zero,
+                                           jnp.zeros(sb.shape, bool), dt)
+            bmask = (act & ~st.fixed)[:, None]
+            force = force + jnp.stack([jnp.sum(jnp.where(bmask, c, 0.0), axis=1) for c in bf], 1)
         if field_.gravity is not None:
             force = force + mass[:, None] * jnp.asarray(field_.gravity, pos.dtype)[None, :]
         force = jnp.where(act[:, None], force, 0.0)

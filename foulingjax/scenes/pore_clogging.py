@@ -7,9 +7,21 @@ with the force-coupling method (Stokes flow with multipole forcing, hydrodynamic
 interactions between particles) is replaced by: particles move with the local
 interstitial Darcy velocity plus their DLVO forces divided by the Stokes drag
 6 pi mu a; the flow sees the deposit through its solid fraction (Kozeny-Carman cells in
-series with the open path). Pair hydrodynamic interactions and lubrication are not
-modelled: "model no more than a scene needs" -- here, the capture kinetics and the
-permeability loss, not the detailed flow around each particle.
+series with the open path) and the suspended particles through the reaction of their
+drag (``momentum_coupling``, :func:`foulingjax.dem.darcy.suspension_flow`: a jammed
+cluster held by repulsion resists the flow, particles carried by it do not), so k/k0
+includes the suspension, as the seed's FCM permeability does. Pair hydrodynamic
+interactions beyond that mean-field drag, and lubrication, are not modelled: "model no
+more than a scene needs" -- here, the capture kinetics and the permeability loss, not
+the detailed flow around each particle.
+
+What it reproduces of seed 001 at phi_0 = 10 % (tests/test_pore_repulsion.py): strong
+repulsion (60 F_h) stalls capture; a grown deposit (200+ particles) under 30 F_h has a
+higher coordination (more 3-6) than the dendritic adhesive one. What it does not: the
+repulsion does not delay the *first* capture here -- the injected suspension's own
+repulsion drives its front ahead of the fluid (several U at 30 F_h) onto the obstacle
+faces -- and at 100 attached particles (the seed's figs 9-10) both deposits still have
+the same mean coordination (~1.8-1.9).
 
 Units: lengths in particle radii a, velocities in the reference inlet velocity U_ref,
 viscosity 1, so time is in a/U_ref and forces in mu a U_ref. Force scale F_h: the
@@ -28,7 +40,10 @@ y and z; two obstacles leave a pore of width 8a (pore/particle = 4) and length
 ``pore_length`` starting at ``pore_start`` (the seed's figure is missing: these two are
 our choice, 8a from L = 20.16a); inlet face x = 0 at uniform velocity U, outlet x = X.
 Particles are injected one every t_injec = (4/3 pi a^3) / (phi_0 S U) (seed 001) at a
-random non-overlapping (y, z) in the inlet slab, leave at the outlet, and are fixed for
+random non-overlapping (y, z) in the inlet slab, are held in by the inlet plane (a
+barrier: particle-tight, fluid-permeable, contact force only; the repulsion of a
+suspension with F_pp > 0 would otherwise push fresh particles back out upstream, and
+the domain would never hold the inlet volume fraction), leave at the outlet, and are fixed for
 good when their gap to a wall or to a fixed particle falls below ``capture_gap`` a
 (the seed's 1e-5 a needs a resolved approach; a step of the overdamped model moves up
 to 0.05 a, so the default capture distance is 0.02 a).
@@ -91,6 +106,10 @@ class PoreScene:
     grid_spacing: float = 1.0            # Darcy cells, in a
     coupling_interval: int = 20          # steps between Darcy solves
     snapshots: int = 6
+    injection_distance: float = 2.05     # smallest centre distance of an injected particle to the others, a
+    coordination_at: int = 100           # also record the coordination numbers when this many are attached (seed 001 figs 9-10)
+    momentum_coupling: bool = True       # suspended particles push on the fluid (see flow())
+    inlet_barrier: bool = True           # particle-tight inlet plane (see run_pore_clogging)
 
     def validate(self):
         def need(name, ok, what):
@@ -108,6 +127,8 @@ class PoreScene:
         need("capture_gap", lambda v: fin(v) and 0 < v < 0.5, "in (0, 0.5) (units of a)")
         need("pore_width", lambda v: fin(v) and 2.0 < v < self.width, "in (2, width)")
         need("snapshots", lambda v: isinstance(v, int) and 0 <= v <= 1000, "an integer in [0, 1000]")
+        need("coordination_at", lambda v: isinstance(v, int) and 1 <= v <= 20000, "an integer in [1, 20000]")
+        need("injection_distance", lambda v: fin(v) and 2.0 <= v <= 6.0, "in [2, 6] (units of a)")
         need("coupling_interval", lambda v: isinstance(v, int) and 1 <= v <= 10000, "an integer in [1, 1e4]")
         need("force_scale", lambda v: fin(v) and 0 < v <= 100, "in (0, 100] (units of 6 pi mu a U_ref)")
         need("grid_spacing", lambda v: fin(v) and 0.25 <= v <= 4.0, "in [0.25, 4] (units of a)")
@@ -208,17 +229,30 @@ def run_pore_clogging(s: PoreScene, progress=None):
     obstacle = jnp.asarray(obstacle)
     vol = 4.0 / 3.0 * math.pi * a**3
 
+    gam_p = 6.0 * math.pi * 1.0 * a  # Stokes drag coefficient (mu = 1)
+    S_in = s.width * s.depth
+
     @jax.jit
-    def flow(pos, fixed):
+    def flow(pos, fixed, mobile, vel):
+        """Interstitial velocity on the grid and the flow rate per unit pressure drop.
+        The deposit (``fixed``) enters as a Kozeny-Carman solid fraction; with
+        ``momentum_coupling`` the ``mobile`` particles push on the fluid with the
+        reaction of their Stokes drag (:func:`darcy.suspension_flow`)."""
         phi_dep = darcy.solid_fraction_cic(pos, vol * jnp.ones(n), grid, mask=fixed.astype(pos.dtype))
         phi = jnp.clip(obstacle + phi_dep, 0.0, 1.0)
         perm = darcy.cell_permeability(phi, 2 * a, k_open)
         perm = jnp.where(obstacle > 0.99, 1e-8 * k_open, perm)
-        r = darcy.darcy_solve(perm, grid, viscosity=1.0, dp=1.0, tol=1e-8)
-        # scale to inlet superficial velocity U; interstitial = superficial / porosity
-        u = r.velocity * (s.velocity * s.width * s.depth / r.flow_rate)
-        u = u / jnp.maximum(1.0 - phi, 0.3)[..., None]
-        return u, r.flow_rate
+        eps = jnp.maximum(1.0 - phi, 0.3)
+        Q = s.velocity * S_in
+        if not s.momentum_coupling:
+            r = darcy.darcy_solve(perm, grid, viscosity=1.0, dp=1.0, tol=1e-8)
+            # scale to inlet superficial velocity U; interstitial = superficial / porosity
+            u = r.velocity * (Q / r.flow_rate) / eps[..., None]
+            return u, r.flow_rate
+        inside = (pos[:, 0] >= 0) & (pos[:, 0] <= s.length)
+        m = (mobile & inside).astype(pos.dtype)
+        u, cond, _ = darcy.suspension_flow(perm, eps, grid, pos, gam_p * jnp.ones(n), vel, m, Q, tol=1e-8)
+        return u, cond
 
     def fluid_velocity(x, ugrid):
         inside = (x[:, 0] >= 0) & (x[:, 0] <= s.length)
@@ -227,8 +261,14 @@ def run_pore_clogging(s: PoreScene, progress=None):
         return jnp.where(inside[:, None], u, jnp.asarray([s.velocity, 0.0, 0.0])[None, :])
 
     law = dem.ContactLaw("hooke", stiffness=1e3, restitution=1.0)
+    # the inlet plane holds the particles in (fluid passes): without it the repulsion of a
+    # suspension with F_pp > 0 pushes freshly injected particles back out through x = 0
+    # (the periodic box wraps them into the outlet reservoir), and the domain never holds
+    # the inlet volume fraction -- at F_pp = 30 F_h it held a tenth of it
+    inlet = dem.Plane((0.0, 0.0, 0.0), (1.0, 0.0, 0.0))
     field_ = dem.ForceField(contact=law, walls=walls, pair_force=pair, wall_force=wall, range=rng_,
-                            drag=dem.Drag(viscosity=1.0, fluid_velocity=fluid_velocity))
+                            drag=dem.Drag(viscosity=1.0, fluid_velocity=fluid_velocity),
+                            barriers=(inlet,) if s.inlet_barrier else ())
     parts = dem.make_particles(jnp.full(n, a), 1.0)
     disp, shift = dem.make_space(jnp.asarray(box))
     nfn = dem.make_neighbor_fn(disp, box, cutoff, skin, capacity_multiplier=2.0)
@@ -236,7 +276,7 @@ def run_pore_clogging(s: PoreScene, progress=None):
     nbrs = nfn.allocate(pos0)
     active = jnp.zeros(n, bool)
     fixed = jnp.zeros(n, bool)
-    u0, q0 = flow(pos0, fixed)
+    u0, q0 = flow(pos0, fixed, active, jnp.zeros_like(pos0))
     st = dem.init_state(pos0, nbrs, len(walls), active=active, fixed=fixed, fluid=u0)
     _, step = dem.overdamped(field_, box, shift, parts, s.dt, max_step=max_step, stick_gap=s.capture_gap)
     runner = dem.make_runner(step, nfn, box, block)
@@ -257,6 +297,7 @@ def run_pore_clogging(s: PoreScene, progress=None):
     k_rel = 1.0
     realloc = 0
     blocked_injection = 0
+    coord_at, v_coord_at = None, None
     while t < t_end:
         # injection (host side, between blocks): one particle per t_injec
         pos = np.array(st.position)
@@ -277,7 +318,7 @@ def run_pore_clogging(s: PoreScene, progress=None):
                 cand = np.array([rng.uniform(a, 3 * a), rng.uniform(0, s.width), rng.uniform(0, s.depth)])
                 d = pos[act] - cand
                 d[:, 1:] -= np.array([s.width, s.depth]) * np.round(d[:, 1:] / np.array([s.width, s.depth]))
-                if act.sum() == 0 or np.min(np.sum(d**2, 1)) > (2.05 * a) ** 2:
+                if act.sum() == 0 or np.min(np.sum(d**2, 1)) > (s.injection_distance * a) ** 2:
                     ok = True
                     break
             if not ok:
@@ -314,7 +355,7 @@ def run_pore_clogging(s: PoreScene, progress=None):
             continue
         t += block * s.dt
         # two-way coupling: the flow sees the deposit
-        u, q = flow(st.position, st.fixed & st.active)
+        u, q = flow(st.position, st.fixed & st.active, st.active & ~st.fixed, st.velocity)
         st = st._replace(fluid=u)
         k_rel = float(q / q0)
         fixed_np = np.asarray(st.fixed & st.active)
@@ -323,6 +364,9 @@ def run_pore_clogging(s: PoreScene, progress=None):
         series["k_over_k0"].append(k_rel)
         series["n_injected"].append(int(n_injected))
         series["n_in_domain"].append(int(np.asarray(st.active).sum()))
+        if coord_at is None and fixed_np.sum() >= s.coordination_at:
+            coord_at = coordination_numbers(np.asarray(st.position), fixed_np, a, box, 2 * s.capture_gap)
+            v_coord_at = s.velocity * t / L_ref
         if snap_times and t >= snap_times[0]:
             snap_times.pop(0)
             snaps.append(np.where(np.asarray(st.active)[:, None], np.asarray(st.position), np.nan))
@@ -347,6 +391,11 @@ def run_pore_clogging(s: PoreScene, progress=None):
         "mean_coordination": float(coord.mean()) if len(coord) else float("nan"),
         "deposit_porosity": _deposit_porosity(pos, fixed_np, a),
         "v_inj_first_capture": first,
+        # the deposit when it first held coordination_at particles (None if it never did)
+        "coordination_histogram_at_n": (np.bincount(coord_at, minlength=7)[:7] if coord_at is not None
+                                        else None),
+        "mean_coordination_at_n": float(coord_at.mean()) if coord_at is not None else None,
+        "v_inj_at_n": v_coord_at,
         "snapshots": np.asarray(snaps) if snaps else np.zeros((0, n, 3)),
         "snapshot_v_inj": np.asarray(snap_v),
         "final_positions": np.where(np.asarray(st.active)[:, None], pos, np.nan),
