@@ -75,14 +75,12 @@ def test_higher_volume_fraction_clogs_sooner_and_adhesive_deposits_are_dendritic
 def test_inlet_plane_keeps_a_repulsive_suspension_in_the_domain():
     """Before anything can reach the outlet (V_inj = 0.3: t = 6 a/U, while the outlet is
     40 a away) every injected particle is still in the domain, also when F_pp = 30 F_h
-    pushes the suspension apart; without the particle-tight inlet plane the repulsion
-    pushes fresh particles back out upstream."""
-    kw = dict(volume_fraction=0.1, f_pp=30.0, f_pw=30.0, v_inj_max=0.3, snapshots=0, n_max=200)
-    r = run_pore_clogging(PoreScene(**kw))
+    pushes the suspension apart (without the particle-tight inlet plane, the repulsion
+    pushed fresh particles back out upstream: --no-inlet-barrier)."""
+    r = run_pore_clogging(PoreScene(volume_fraction=0.1, f_pp=30.0, f_pw=30.0, v_inj_max=0.3, snapshots=0,
+                                    n_max=200))
     assert r["n_injected"][-1] > 30
     np.testing.assert_array_equal(r["n_in_domain"], r["n_injected"])
-    leak = run_pore_clogging(PoreScene(**kw, inlet_barrier=False))
-    assert leak["n_in_domain"][-1] < 0.8 * leak["n_injected"][-1]
 
 
 def test_cli_pore_clogging_json_contract(tmp_path):

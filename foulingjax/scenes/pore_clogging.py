@@ -15,7 +15,7 @@ interactions beyond that mean-field drag, and lubrication, are not modelled: "mo
 more than a scene needs" -- here, the capture kinetics and the permeability loss, not
 the detailed flow around each particle.
 
-What it reproduces of seed 001 at phi_0 = 10 % (tests/test_pore_repulsion.py): strong
+What it reproduces of seed 001 at phi_0 = 10 % (tests/test_clogging_repulsion.py): strong
 repulsion (60 F_h) stalls capture; a grown deposit (200+ particles) under 30 F_h has a
 higher coordination (more 3-6) than the dendritic adhesive one. What it does not: the
 repulsion does not delay the *first* capture here -- the injected suspension's own

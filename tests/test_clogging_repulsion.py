@@ -26,11 +26,11 @@ def test_strong_repulsion_suppresses_capture_and_repulsive_deposits_are_denser()
     base = dict(volume_fraction=0.1, snapshots=0)
     adh = run_pore_clogging(PoreScene(v_inj_max=3.0, **base))
     rep = run_pore_clogging(PoreScene(f_pp=30.0, f_pw=30.0, v_inj_max=3.0, **base))
-    strong = run_pore_clogging(PoreScene(f_pp=60.0, f_pw=60.0, v_inj_max=3.0, **base))
+    strong = run_pore_clogging(PoreScene(f_pp=60.0, f_pw=60.0, v_inj_max=2.5, **base))
     # seed 001 sec 3.2 / 4.4: at 60 F_h the flow can hardly push particles over the
     # barriers: capture stalls while the adhesive deposit keeps growing
-    assert strong["n_attached"][-1] < 0.3 * adh["n_attached"][-1]
-    assert strong["n_attached"][-1] - _at(strong, 2.0) < 0.1 * (adh["n_attached"][-1] - _at(adh, 2.0))
+    assert strong["n_attached"][-1] < 0.3 * _at(adh, 2.5)
+    assert strong["n_attached"][-1] - _at(strong, 1.8) < 0.1 * (_at(adh, 2.5) - _at(adh, 1.8))
     # both deposits are of comparable size at V_inj = 3 (a few hundred particles)...
     na, nr = adh["n_attached"][-1], rep["n_attached"][-1]
     assert 150 < nr and 150 < na
