@@ -89,10 +89,14 @@ def test_cli_pore_clogging_json_contract(tmp_path):
                           str(tmp_path / "p.png"), "--json"], capture_output=True, text=True, timeout=600)
     assert out.returncode == 0, out.stderr
     d = json.loads(out.stdout)
-    for k in ("v_inj", "n_attached", "k_over_k0", "coordination_histogram"):
+    for k in ("v_inj", "n_attached", "k_over_k0", "coordination_histogram", "coordination_histogram_at_n"):
         assert k in d
     assert len(d["v_inj"]) == len(d["n_attached"]) == len(d["k_over_k0"])
     assert (tmp_path / "p.h5").exists() and (tmp_path / "p.png").exists()
+    for bad_kw, name in ((dict(inlet_barrier="no"), "inlet_barrier"), (dict(momentum_coupling=1), "momentum_coupling"),
+                         (dict(injection_distance=1.5), "injection_distance")):
+        with pytest.raises(ValueError, match=name):
+            PoreScene(**bad_kw).validate()
     bad = subprocess.run([sys.executable, "-m", "foulingjax.cli", "run", "pore-clogging", "--volume-fraction",
                           "0.9"], capture_output=True, text=True, timeout=120)
     assert bad.returncode != 0 and "volume_fraction" in bad.stderr

@@ -129,6 +129,8 @@ class PoreScene:
         need("snapshots", lambda v: isinstance(v, int) and 0 <= v <= 1000, "an integer in [0, 1000]")
         need("coordination_at", lambda v: isinstance(v, int) and 1 <= v <= 20000, "an integer in [1, 20000]")
         need("injection_distance", lambda v: fin(v) and 2.0 <= v <= 6.0, "in [2, 6] (units of a)")
+        need("momentum_coupling", lambda v: isinstance(v, bool), "true or false")
+        need("inlet_barrier", lambda v: isinstance(v, bool), "true or false")
         need("coupling_interval", lambda v: isinstance(v, int) and 1 <= v <= 10000, "an integer in [1, 1e4]")
         need("force_scale", lambda v: fin(v) and 0 < v <= 100, "in (0, 100] (units of 6 pi mu a U_ref)")
         need("grid_spacing", lambda v: fin(v) and 0.25 <= v <= 4.0, "in [0.25, 4] (units of a)")
