@@ -1090,6 +1090,8 @@ def _print_clogging(a, res, scene):
             "v_inj_first_capture": res["v_inj_first_capture"], "stop_reason": res["stop_reason"],
             **{k: (np.asarray(res[k]).tolist() if k.startswith("coordination") and res[k] is not None else res[k])
                for k in ("coordination_histogram_at_n", "mean_coordination_at_n", "v_inj_at_n") if k in res},
+            **{k: np.asarray(res[k]).tolist()
+               for k in ("deposit_v_inj", "deposit_porosity_series", "mean_coordination_series") if k in res},
             "n_capped_steps": res.get("n_capped_steps", 0), "wall_time_s": res["wall_time_s"],
             "result_file": a.out, "plot": a.plot or None}))
         return

@@ -9,8 +9,8 @@ import jax
 import numpy as np
 import pytest
 
-from foulingjax.scenes.pore_clogging import (PoreScene, coordination_numbers, run_pore_clogging,
-                                             single_particle_passage)
+from foulingjax.scenes.pore_clogging import (PoreScene, coordination_numbers, deposit_porosity,
+                                             run_pore_clogging, single_particle_passage)
 
 
 @pytest.fixture(autouse=True)
@@ -42,6 +42,41 @@ def test_coordination_numbers_of_a_known_cluster():
     fixed = np.array([True, True, True, True])
     cn = coordination_numbers(pos, fixed, 1.0, (60.0, 24.96, 10.24), gap=0.04)
     assert cn.tolist() == [1, 2, 1, 0]
+
+
+def test_deposit_porosity_exact_limits_and_dendrite_against_compact_cluster():
+    """A lone particle: 1 - (a/3a)^3 = 26/27; the same particle touching a plane wall:
+    the ball of radius 3a loses a cap of height 2a, pi h^2 (3R - h)/3 = 28 pi/3 of its
+    36 pi, so 1 - (4 pi/3)/(80 pi/3) = 0.95; a straight chain of 9 (exact, below); a
+    13-sphere FCC cluster (a centre and its 12 touching neighbours) is far denser."""
+    box = (100.0, 100.0, 100.0)
+    one = np.array([[50.0, 50.0, 50.0]])
+    se = np.sqrt(0.05 * 0.95 / 20000)
+    assert deposit_porosity(one, [True], 1.0, box, n_points=20000) == pytest.approx(26 / 27, abs=4 * se)
+    from foulingjax import dem
+
+    wall = dem.Plane((0.0, 0.0, 49.0), (0.0, 0.0, 1.0))
+    assert deposit_porosity(one, [True], 1.0, box, walls=(wall,), n_points=20000) == pytest.approx(0.95, abs=4 * se)
+    # periodic images: the same particle across the box face reads the same
+    edge = np.array([[50.0, 50.0, 0.5]])
+    assert deposit_porosity(edge, [True], 1.0, box, n_points=20000) == pytest.approx(26 / 27, abs=4 * se)
+    chain = np.array([[40.0 + 2.0 * i, 50.0, 50.0] for i in range(9)])
+    nb = []
+    for i, j in ((0, 1), (0, 2), (1, 2)):
+        for si in (1, -1):
+            for sj in (1, -1):
+                v = np.zeros(3)
+                v[i], v[j] = si, sj
+                nb.append(v * np.sqrt(2.0))
+    fcc = np.vstack([[50.0, 50.0, 50.0], 50.0 + np.asarray(nb)])
+    assert coordination_numbers(fcc, np.ones(13, bool), 1.0, box, 0.04)[0] == 12
+    # chain: each ball holds the particle and its touching neighbours whole (they reach
+    # 3a), the next ones at 4a only touch it: ends 1 - 2/27, the 7 others 1 - 3/27
+    p_chain = deposit_porosity(chain, np.ones(9, bool), 1.0, box, n_points=20000)
+    assert p_chain == pytest.approx((2 * 25 + 7 * 24) / (9 * 27), abs=4 * np.sqrt(0.11 * 0.89 / 20000))
+    p_fcc = deposit_porosity(fcc, np.ones(13, bool), 1.0, box)
+    assert p_fcc < p_chain - 0.15
+    assert deposit_porosity(one, [False], 1.0, box) != deposit_porosity(one, [False], 1.0, box)  # NaN: no deposit
 
 
 def test_particles_are_conserved_and_capture_starts_when_they_reach_the_pore():

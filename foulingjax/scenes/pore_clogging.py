@@ -17,7 +17,8 @@ the detailed flow around each particle.
 
 What it reproduces of seed 001 at phi_0 = 10 % (tests/test_clogging_repulsion.py): strong
 repulsion (60 F_h) stalls capture; a grown deposit (200+ particles) under 30 F_h has a
-higher coordination (more 3-6) than the dendritic adhesive one. What it does not: the
+higher coordination (more 3-6) than the dendritic adhesive one (the local porosity at
+equal deposit size is the same, ~0.77 at 200 attached). What it does not: the
 repulsion does not delay the *first* capture here -- the injected suspension's own
 repulsion drives its front ahead of the fluid (several U at 30 F_h) onto the obstacle
 faces -- and at 100 attached particles (the seed's figs 9-10) both deposits still have
@@ -60,9 +61,11 @@ at the capture distance (see :func:`_pair_force_fns`).
 
 Observables (per coupling step): normalised injected volume V_inj = U t / L, number
 attached, k/k0 (Darcy, seed 001 eq 17), additional resistance k0/k - 1 (in units of
-1/k0), coordination numbers of the attached particles (particle-particle bonds closer
-than 2 x capture_gap), deposit porosity (1 - particle volume / volume of the grid
-cells of side 2a the deposit touches), snapshots of positions.
+1/k0); every ``porosity_every`` coupling steps the mean coordination number of the
+attached particles (particle-particle bonds closer than 2 x capture_gap) and the
+deposit porosity (:func:`deposit_porosity`: the mean local porosity within 3a of each
+attached particle, obstacles excluded); at the end (and at ``coordination_at``
+attached) the coordination histogram; snapshots of positions.
 """
 
 from __future__ import annotations
@@ -78,7 +81,7 @@ import numpy as np
 from .. import dem
 from ..dem import darcy, forces
 
-__all__ = ["PoreScene", "run_pore_clogging", "pore_walls", "coordination_numbers"]
+__all__ = ["PoreScene", "run_pore_clogging", "pore_walls", "coordination_numbers", "deposit_porosity"]
 
 @dataclass(frozen=True)
 class PoreScene:
@@ -108,6 +111,7 @@ class PoreScene:
     snapshots: int = 6
     injection_distance: float = 2.05     # smallest centre distance of an injected particle to the others, a
     coordination_at: int = 100           # also record the coordination numbers when this many are attached (seed 001 figs 9-10)
+    porosity_every: int = 10             # coupling steps between deposit porosity / coordination records
     momentum_coupling: bool = True       # suspended particles push on the fluid (see flow())
     inlet_barrier: bool = True           # particle-tight inlet plane (see run_pore_clogging)
 
@@ -129,6 +133,7 @@ class PoreScene:
         need("snapshots", lambda v: isinstance(v, int) and 0 <= v <= 1000, "an integer in [0, 1000]")
         need("coordination_at", lambda v: isinstance(v, int) and 1 <= v <= 20000, "an integer in [1, 20000]")
         need("injection_distance", lambda v: fin(v) and 2.0 <= v <= 6.0, "in [2, 6] (units of a)")
+        need("porosity_every", lambda v: isinstance(v, int) and 1 <= v <= 100000, "an integer in [1, 1e5]")
         need("momentum_coupling", lambda v: isinstance(v, bool), "true or false")
         need("inlet_barrier", lambda v: isinstance(v, bool), "true or false")
         need("coupling_interval", lambda v: isinstance(v, int) and 1 <= v <= 10000, "an integer in [1, 1e4]")
@@ -182,12 +187,35 @@ def coordination_numbers(pos, fixed, radius, box, gap):
     return ((r - 2 * radius) < gap).sum(1)
 
 
-def _deposit_porosity(pos, fixed, radius, cell=2.0):
-    p = pos[fixed]
+def deposit_porosity(pos, fixed, radius, box, walls=(), probe=3.0, n_points=400):
+    """Mean local porosity of the deposit (host, NumPy/SciPy): around each attached
+    particle, the share of the fluid part of a ball of radius ``probe`` x ``radius``
+    (the part outside the ``walls``/obstacles) that no attached particle occupies,
+    averaged over the attached particles. A lone particle reads 1 - probe^-3 (0.963 for
+    3); a dendrite (chains, coordination ~2) stays high, a compact cluster falls towards
+    the packing's 1 - phi. Monte Carlo with the same ``n_points`` points (fixed seed) in
+    every ball, so the number is deterministic; periodic images through ``box``.
+    scipy's cKDTree (scipy comes with jax) finds the nearest attached centre."""
+    from scipy.spatial import cKDTree
+
+    p = np.asarray(pos, float)[np.asarray(fixed, bool)]
     if len(p) == 0:
         return float("nan")
-    cells = {tuple(c) for c in np.floor(p / cell).astype(int)}
-    return 1.0 - len(p) * 4.0 / 3.0 * np.pi * radius**3 / (len(cells) * cell**3)
+    rng = np.random.default_rng(12345)
+    u = rng.normal(size=(n_points, 3))
+    u /= np.linalg.norm(u, axis=1, keepdims=True)
+    ball = u * (probe * radius * rng.uniform(size=n_points) ** (1.0 / 3.0))[:, None]
+    pts = (p[:, None, :] + ball[None, :, :]).reshape(-1, 3)
+    L = np.asarray(box, float)
+    tree = cKDTree(np.mod(p, L), boxsize=L)
+    d, _ = tree.query(np.mod(pts, L), k=1, distance_upper_bound=radius)
+    solid = np.isfinite(d)
+    fluid = np.ones(len(pts), bool)
+    for w in walls:
+        fluid &= np.asarray(w.distance(jnp.asarray(pts))[0]) > 0
+    per = fluid.reshape(len(p), n_points).sum(1)
+    sol = (solid & fluid).reshape(len(p), n_points).sum(1)
+    return float(1.0 - np.mean(sol / np.maximum(per, 1)))
 
 
 def run_pore_clogging(s: PoreScene, progress=None):
@@ -300,6 +328,7 @@ def run_pore_clogging(s: PoreScene, progress=None):
     realloc = 0
     blocked_injection = 0
     coord_at, v_coord_at = None, None
+    deposit = {"v_inj": [], "porosity": [], "coordination": []}
     while t < t_end:
         # injection (host side, between blocks): one particle per t_injec
         pos = np.array(st.position)
@@ -366,6 +395,12 @@ def run_pore_clogging(s: PoreScene, progress=None):
         series["k_over_k0"].append(k_rel)
         series["n_injected"].append(int(n_injected))
         series["n_in_domain"].append(int(np.asarray(st.active).sum()))
+        if len(series["v_inj"]) % s.porosity_every == 0 and fixed_np.any():
+            pos_np = np.asarray(st.position)
+            deposit["v_inj"].append(s.velocity * t / L_ref)
+            deposit["porosity"].append(deposit_porosity(pos_np, fixed_np, a, box, walls))
+            deposit["coordination"].append(float(coordination_numbers(pos_np, fixed_np, a, box,
+                                                                      2 * s.capture_gap).mean()))
         if coord_at is None and fixed_np.sum() >= s.coordination_at:
             coord_at = coordination_numbers(np.asarray(st.position), fixed_np, a, box, 2 * s.capture_gap)
             v_coord_at = s.velocity * t / L_ref
@@ -391,13 +426,17 @@ def run_pore_clogging(s: PoreScene, progress=None):
         "additional_resistance": 1.0 / np.maximum(kk, 1e-12) - 1.0,
         "coordination_histogram": hist, "coordination_numbers": coord,
         "mean_coordination": float(coord.mean()) if len(coord) else float("nan"),
-        "deposit_porosity": _deposit_porosity(pos, fixed_np, a),
+        "deposit_porosity": deposit_porosity(pos, fixed_np, a, box, walls),
         "v_inj_first_capture": first,
         # the deposit when it first held coordination_at particles (None if it never did)
         "coordination_histogram_at_n": (np.bincount(coord_at, minlength=7)[:7] if coord_at is not None
                                         else None),
         "mean_coordination_at_n": float(coord_at.mean()) if coord_at is not None else None,
         "v_inj_at_n": v_coord_at,
+        # every porosity_every coupling steps once something is attached
+        "deposit_v_inj": np.asarray(deposit["v_inj"]),
+        "deposit_porosity_series": np.asarray(deposit["porosity"]),
+        "mean_coordination_series": np.asarray(deposit["coordination"]),
         "snapshots": np.asarray(snaps) if snaps else np.zeros((0, n, 3)),
         "snapshot_v_inj": np.asarray(snap_v),
         "final_positions": np.where(np.asarray(st.active)[:, None], pos, np.nan),
@@ -429,6 +468,10 @@ def plot_clogging(res, path, title="pore clogging"):
     ax.plot(res["v_inj"], res["k_over_k0"])
     ax.set_xlabel("V_inj")
     ax.set_ylabel("k / k0 (Darcy, seed 001 eq 17)")
+    if len(res.get("deposit_porosity_series", ())):
+        tw = ax.twinx()
+        tw.plot(res["deposit_v_inj"], res["deposit_porosity_series"], "C1.", ms=3)
+        tw.set_ylabel("deposit porosity within 3a", color="C1")
     ax = fig.add_subplot(2, 3, 4)
     ax.plot(res["n_attached"], res["additional_resistance"], ".")
     ax.set_xlabel("particles attached")
