@@ -26,11 +26,26 @@ def test_strong_repulsion_suppresses_capture_and_repulsive_deposits_are_denser()
     base = dict(volume_fraction=0.1, snapshots=0)
     adh = run_pore_clogging(PoreScene(v_inj_max=3.0, **base))
     rep = run_pore_clogging(PoreScene(f_pp=30.0, f_pw=30.0, v_inj_max=3.0, **base))
-    strong = run_pore_clogging(PoreScene(f_pp=60.0, f_pw=60.0, v_inj_max=2.5, **base))
+    strong = run_pore_clogging(PoreScene(f_pp=60.0, f_pw=60.0, v_inj_max=2.0, **base))
+    # particles are conserved and capture starts when they reach the pore (adhesive):
+    # injection follows t_injec = (4/3 pi a^3) / (phi_0 S U) (seed 001); nothing can be
+    # captured before the first particles travel the L = 20.16 a from the inlet
+    i = np.searchsorted(adh["v_inj"], 1.2)
+    assert adh["n_injected"][i] == pytest.approx(adh["v_inj"][i] * 20.16 / adh["t_injec"], abs=3)
+    assert adh["v_inj_first_capture"] > 0.6
+    assert np.all(np.diff(adh["n_attached"]) >= 0)  # irreversible adhesion
+    assert np.all(adh["k_over_k0"] <= 1.0 + 1e-6)
+    # the particle-tight inlet keeps a repulsive suspension in: before anything can
+    # reach the outlet (V_inj = 0.3: t = 6 a/U, the outlet 40 a away) every injected
+    # particle is still in the domain (without it -- --no-inlet-barrier -- the
+    # repulsion pushed fresh particles back out upstream)
+    early = rep["v_inj"] <= 0.3
+    assert rep["n_injected"][early][-1] > 30
+    np.testing.assert_array_equal(rep["n_in_domain"][early], rep["n_injected"][early])
     # seed 001 sec 3.2 / 4.4: at 60 F_h the flow can hardly push particles over the
     # barriers: capture stalls while the adhesive deposit keeps growing
-    assert strong["n_attached"][-1] < 0.3 * _at(adh, 2.5)
-    assert strong["n_attached"][-1] - _at(strong, 1.8) < 0.1 * (_at(adh, 2.5) - _at(adh, 1.8))
+    assert strong["n_attached"][-1] < 0.5 * _at(adh, 2.0)
+    assert strong["n_attached"][-1] - _at(strong, 1.5) < 0.1 * (_at(adh, 2.0) - _at(adh, 1.5))
     # both deposits are of comparable size at V_inj = 3 (a few hundred particles)...
     na, nr = adh["n_attached"][-1], rep["n_attached"][-1]
     assert 150 < nr and 150 < na

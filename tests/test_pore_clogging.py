@@ -79,20 +79,6 @@ def test_deposit_porosity_exact_limits_and_dendrite_against_compact_cluster():
     assert deposit_porosity(one, [False], 1.0, box) != deposit_porosity(one, [False], 1.0, box)  # NaN: no deposit
 
 
-def test_particles_are_conserved_and_capture_starts_when_they_reach_the_pore():
-    res = run_pore_clogging(PoreScene(volume_fraction=0.1, v_inj_max=1.2, snapshots=1, n_max=300))
-    n_inj = res["n_injected"][-1]
-    # injection follows t_injec = (4/3 pi a^3) / (phi_0 S U) (seed 001)
-    t = res["v_inj"][-1] * 20.16
-    assert n_inj == pytest.approx(t / res["t_injec"], abs=3)
-    # nothing can be captured before the first particles reach the pore: they travel
-    # the L = 20.16 a from the inlet at the inlet velocity or faster (V_inj ~ 0.9)
-    first = res["v_inj_first_capture"]
-    assert first is None or first > 0.6
-    assert np.all(np.diff(res["n_attached"]) >= 0)  # irreversible adhesion
-    assert np.all(res["k_over_k0"] <= 1.0 + 1e-6)
-
-
 def test_higher_volume_fraction_clogs_sooner_and_adhesive_deposits_are_dendritic():
     base = dict(v_inj_max=1.5, snapshots=0)
     lo = run_pore_clogging(PoreScene(volume_fraction=0.05, n_max=250, **base))
@@ -105,17 +91,6 @@ def test_higher_volume_fraction_clogs_sooner_and_adhesive_deposits_are_dendritic
     # purely adhesive deposits are dendritic (seed 001 sec 4.2: coordination mostly 2)
     h = np.asarray(hi["coordination_histogram"])
     assert np.argmax(h) in (1, 2) and hi["mean_coordination"] < 2.5
-
-
-def test_inlet_plane_keeps_a_repulsive_suspension_in_the_domain():
-    """Before anything can reach the outlet (V_inj = 0.3: t = 6 a/U, while the outlet is
-    40 a away) every injected particle is still in the domain, also when F_pp = 30 F_h
-    pushes the suspension apart (without the particle-tight inlet plane, the repulsion
-    pushed fresh particles back out upstream: --no-inlet-barrier)."""
-    r = run_pore_clogging(PoreScene(volume_fraction=0.1, f_pp=30.0, f_pw=30.0, v_inj_max=0.3, snapshots=0,
-                                    n_max=200))
-    assert r["n_injected"][-1] > 30
-    np.testing.assert_array_equal(r["n_in_domain"], r["n_injected"])
 
 
 def test_cli_pore_clogging_json_contract(tmp_path):
