@@ -1092,8 +1092,9 @@ def _print_clogging(a, res, scene):
                for k in ("coordination_histogram_at_n", "mean_coordination_at_n", "v_inj_at_n") if k in res},
             **{k: np.asarray(res[k]).tolist()
                for k in ("deposit_v_inj", "deposit_porosity_series", "mean_coordination_series") if k in res},
-            "n_capped_steps": res.get("n_capped_steps", 0), "wall_time_s": res["wall_time_s"],
-            "result_file": a.out, "plot": a.plot or None}))
+            "n_capped_steps": res.get("n_capped_steps", 0), "capped_fraction": res.get("capped_fraction"),
+            "wall_time_s": res["wall_time_s"], "result_file": a.out, "plot": a.plot or None}))
+        _warn_capped(res)
         return
     v = np.asarray(res["v_inj"])
     print(f"{a.scene_name}: {res['model']}")
@@ -1102,6 +1103,18 @@ def _print_clogging(a, res, scene):
     print(f"  coordination histogram (0..6): {np.asarray(res['coordination_histogram']).tolist()}, "
           f"mean {res['mean_coordination']:.3g}; deposit porosity {res['deposit_porosity']:.3g}")
     print(f"  wrote {a.out}" + (f" and {a.plot}" if a.plot else "") + f" ({res['wall_time_s']:.1f} s)")
+    _warn_capped(res)
+
+
+def _warn_capped(res, limit=0.01):
+    """Say so (stderr) when the overdamped step's displacement cap shaped the dynamics."""
+    f = res.get("capped_fraction")
+    if f is not None and f > limit:
+        print(f"warning: {100 * f:.0f} % of the free particle-steps hit the displacement cap (0.05 a per "
+              "step): the dynamics is limited by the time step, not by the forces, and capture counts are "
+              "not converged in dt (strong repulsion: the net forces on the suspended particles reach ~10 U); "
+              "rerun with a smaller --dt until the share is below 1 % (at phi_0 = 10 %, 30 F_h: --dt 0.0025)",
+              file=sys.stderr)
 
 
 def build_parser():

@@ -9,10 +9,11 @@ from foulingjax.io import read_h5, write_h5
 
 
 def test_synthetic_recovery_small():
-    # issue 4 item 7, small version: two random truths, each inside the reported 2-sigma
-    # intervals (the full 20-truth study is calibration/synthetic_recovery.py)
+    # issue 4 item 7, small version: one random truth inside the reported 2-sigma
+    # intervals (the full 20-truth study is calibration/synthetic_recovery.py; a second
+    # truth here cost a minute of the suite's 15)
     rng = np.random.default_rng(7)
-    for k in range(2):
+    for k in range(1):
         truth = {"asperity_radius": float(rng.uniform(18e-9, 35e-9)), "coverage": float(rng.uniform(0.015, 0.045))}
         prob, truth = demo_problem(truth=truth, seed=k, ionic_strengths=(10.0, 25.0, 50.0))
         res, unc, fitted, smooth, draws = run_column_fit(prob, maxiter=200)

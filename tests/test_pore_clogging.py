@@ -91,6 +91,21 @@ def test_higher_volume_fraction_clogs_sooner_and_adhesive_deposits_are_dendritic
     # purely adhesive deposits are dendritic (seed 001 sec 4.2: coordination mostly 2)
     h = np.asarray(hi["coordination_histogram"])
     assert np.argmax(h) in (1, 2) and hi["mean_coordination"] < 2.5
+    # particles are conserved and capture starts when they reach the pore: injection
+    # follows t_injec = (4/3 pi a^3) / (phi_0 S U) (seed 001); nothing can be captured
+    # before the first particles travel the L = 20.16 a from the inlet
+    i = np.searchsorted(lo["v_inj"], 1.2)
+    assert lo["n_injected"][i] == pytest.approx(lo["v_inj"][i] * 20.16 / lo["t_injec"], abs=3)
+    assert lo["v_inj_first_capture"] > 0.6
+    for r in (lo, hi):
+        assert r["capped_fraction"] < 1e-3  # the adhesive dynamics is force-resolved, not step-limited
+        assert np.all(np.diff(r["n_attached"]) >= 0)  # irreversible adhesion
+        assert np.all(r["k_over_k0"] <= 1.0 + 1e-6)
+    # the deposit at 100 attached particles (seed 001 figs 9-10) is recorded with its
+    # coordination numbers
+    hn = np.asarray(hi["coordination_histogram_at_n"])
+    assert hn.sum() >= 100 and hi["v_inj_at_n"] <= 1.5
+    assert hi["mean_coordination_at_n"] == pytest.approx(float((np.arange(7) * hn).sum() / hn.sum()))
 
 
 def test_cli_pore_clogging_json_contract(tmp_path):
@@ -102,6 +117,9 @@ def test_cli_pore_clogging_json_contract(tmp_path):
     for k in ("v_inj", "n_attached", "k_over_k0", "coordination_histogram", "coordination_histogram_at_n"):
         assert k in d
     assert len(d["v_inj"]) == len(d["n_attached"]) == len(d["k_over_k0"])
+    # adhesive colloids: the overdamped step resolves the forces (no step hits the cap),
+    # so no step-limit warning
+    assert d["capped_fraction"] == 0.0 and "warning" not in out.stderr
     assert (tmp_path / "p.h5").exists() and (tmp_path / "p.png").exists()
     for bad_kw, name in ((dict(inlet_barrier="no"), "inlet_barrier"), (dict(momentum_coupling=1), "momentum_coupling"),
                          (dict(injection_distance=1.5), "injection_distance")):

@@ -15,14 +15,23 @@ interactions beyond that mean-field drag, and lubrication, are not modelled: "mo
 more than a scene needs" -- here, the capture kinetics and the permeability loss, not
 the detailed flow around each particle.
 
-What it reproduces of seed 001 at phi_0 = 10 % (tests/test_clogging_repulsion.py): strong
-repulsion (60 F_h) stalls capture; a grown deposit (200+ particles) under 30 F_h has a
-higher coordination (more 3-6) than the dendritic adhesive one (the local porosity at
-equal deposit size is the same, ~0.77 at 200 attached). What it does not: the
-repulsion does not delay the *first* capture here -- the injected suspension's own
-repulsion drives its front ahead of the fluid (several U at 30 F_h) onto the obstacle
-faces -- and at 100 attached particles (the seed's figs 9-10) both deposits still have
-the same mean coordination (~1.8-1.9).
+What it reproduces of seed 001 at phi_0 = 10 % (tests/test_pore_clogging.py,
+tests/test_clogging_repulsion.py): higher inlet volume fraction clogs sooner; adhesive
+deposits are dendritic (coordination mostly 1-2); repulsion suppresses capture (60 F_h
+stalls it; with a force-resolved step, 30 F_h too). Step limit: under repulsion the net
+forces on the suspended particles reach ~10 U (each interacts with ~170 others within
+the 12 a cut-off of the 4 a Debye length; the injected slab is pushed off the inlet), so
+at the default dt = 0.01 many overdamped steps hit the 0.05 a displacement cap and the
+repulsive capture counts are not converged in dt (``capped_fraction`` in the results;
+the command warns above 1 %). At 10 %, 30 F_h, attached by V_inj = 2: 80-122 (three
+seeds) at dt = 0.01 (37 % of steps capped), 31-35 at 0.005, 16 at 0.0025 (1 % capped,
+then 19 / 22 by V_inj = 3 / 4); 60 F_h: 36 at both 0.01 and 0.005. The adhesive runs
+are not step-limited (no capped step). What it does not reproduce: the repulsion does
+not delay the *first* capture (the slab's front, driven ahead of the fluid, reaches the
+obstacle faces at V_inj ~ 0.3), and the seed's capture at 30 F_h after a critical
+volume (its "interaction-pushing" of accumulated particles through the barrier) does
+not come: the mean-field Darcy drag on a held cluster is too weak to push it through.
+The denser 30 F_h deposits of step-limited runs are an artefact of the cap.
 
 Units: lengths in particle radii a, velocities in the reference inlet velocity U_ref,
 viscosity 1, so time is in a/U_ref and forces in mu a U_ref. Force scale F_h: the
@@ -329,6 +338,7 @@ def run_pore_clogging(s: PoreScene, progress=None):
     blocked_injection = 0
     coord_at, v_coord_at = None, None
     deposit = {"v_inj": [], "porosity": [], "coordination": []}
+    free_steps = 0  # free particle-steps (counted per coupling block), for capped_fraction
     while t < t_end:
         # injection (host side, between blocks): one particle per t_injec
         pos = np.array(st.position)
@@ -385,6 +395,7 @@ def run_pore_clogging(s: PoreScene, progress=None):
             realloc += 1
             continue
         t += block * s.dt
+        free_steps += block * int(np.asarray(st.active & ~st.fixed).sum())
         # two-way coupling: the flow sees the deposit
         u, q = flow(st.position, st.fixed & st.active, st.active & ~st.fixed, st.velocity)
         st = st._replace(fluid=u)
@@ -442,6 +453,11 @@ def run_pore_clogging(s: PoreScene, progress=None):
         "final_positions": np.where(np.asarray(st.active)[:, None], pos, np.nan),
         "final_fixed": fixed_np,
         "stop_reason": stop, "n_capped_steps": int(st.n_capped),
+        # share of the free particle-steps whose displacement hit the cap (max_step = 0.05 a):
+        # above ~1 % the dynamics is limited by the step, not by the forces, and the
+        # capture counts depend on dt (measured at 30 F_h, 10 %: 132 attached by V_inj = 3
+        # at dt = 0.01 with 37 % capped, 45 at dt = 0.005 with 21 %)
+        "capped_fraction": float(st.n_capped) / max(free_steps, 1),
         "neighbor_reallocations": realloc, "t_injec": t_inj,
         "wall_time_s": time.perf_counter() - t0,
         "scene": {k: v for k, v in asdict(s).items()},
