@@ -11,7 +11,10 @@ MARKERS = {"01": "Poisson mean number of asperities", "02": "normalised depositi
            "04": "coordination histogram (0..6):", "05": "fraction remaining at u* ="}
 
 
-@pytest.mark.parametrize("name", sorted(p.name for p in NB_DIR.glob("*.ipynb")))
+# the calibration notebook (a fit, a profile and a sensitivity map: ~3 min) is a slow
+# check; its fit is the one tests/test_calibrate.py and the fit-CLI tests exercise
+@pytest.mark.parametrize("name", [pytest.param(n, marks=pytest.mark.slow) if n.startswith("03") else n
+                                  for n in sorted(p.name for p in NB_DIR.glob("*.ipynb"))])
 def test_notebook_executes(name, monkeypatch):
     monkeypatch.setenv("FOULINGJAX_NB_REALIZATIONS", "300")
     monkeypatch.setenv("FOULINGJAX_NB_SMALL", "1")

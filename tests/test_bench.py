@@ -15,6 +15,7 @@ def test_roughness_bench_small_agrees_with_numpy():
     assert r["dtype"] == str(jnp.dtype(jnp.float64))
 
 
+@pytest.mark.slow
 def test_langevin_bench_small_is_physical():
     from foulingjax.bench.langevin import run_langevin_bench
 
@@ -119,6 +120,7 @@ def test_happel_bench_small_cli_contract_and_physics(capsys):
     assert "--n" in capsys.readouterr().err
 
 
+@pytest.mark.slow
 def test_happel_bench_with_retardation_and_van_der_waals(capsys):
     """`bench happel --hydrodynamics`: with the correlation's physics (retardation and van
     der Waals) the BD efficiency falls below the perfect-sink one and meets the

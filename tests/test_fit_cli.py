@@ -1,6 +1,7 @@
 import json
 
 import numpy as np
+import pytest
 
 from foulingjax.calibrate.column_fit import result_tree, run_column_fit
 from foulingjax.calibrate.demo import demo_problem
@@ -8,6 +9,7 @@ from foulingjax.cli import main
 from foulingjax.io import read_h5, write_h5
 
 
+@pytest.mark.slow
 def test_synthetic_recovery_small():
     # issue 4 item 7, small version: one random truth inside the reported 2-sigma
     # intervals (the full 20-truth study is calibration/synthetic_recovery.py; a second
@@ -73,6 +75,7 @@ def test_fit_cli_errors(capsys, tmp_path):
     assert "--profile must name fitted parameters" in capsys.readouterr().err
 
 
+@pytest.mark.slow
 def test_fit_and_predict_cli_on_real_config(capsys, tmp_path):
     # the real glass config with cheap numerics and 2 iterations: checks the command
     # contracts (JSON keys, HDF5 contents, predict records), not the fit quality
