@@ -395,7 +395,6 @@ def run_pore_clogging(s: PoreScene, progress=None):
             realloc += 1
             continue
         t += block * s.dt
-        free_steps += block * int(np.asarray(st.active & ~st.fixed).sum())
         # two-way coupling: the flow sees the deposit
         u, q = flow(st.position, st.fixed & st.active, st.active & ~st.fixed, st.velocity)
         st = st._replace(fluid=u)
@@ -406,6 +405,8 @@ def run_pore_clogging(s: PoreScene, progress=None):
         series["k_over_k0"].append(k_rel)
         series["n_injected"].append(int(n_injected))
         series["n_in_domain"].append(int(np.asarray(st.active).sum()))
+        # (flow() changes neither mask: the counts just taken are those of the block)
+        free_steps += block * (series["n_in_domain"][-1] - series["n_attached"][-1])
         if len(series["v_inj"]) % s.porosity_every == 0 and fixed_np.any():
             pos_np = np.asarray(st.position)
             deposit["v_inj"].append(s.velocity * t / L_ref)
