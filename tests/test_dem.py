@@ -355,6 +355,41 @@ def test_sorted_neighbor_builder_matches_jax_md_pair_for_pair():
     assert bool(fast.update(nb_f, crowd).did_buffer_overflow)
 
 
+def test_dense_builder_of_thin_boxes_matches_jax_md_in_float64_without_int64_scatter():
+    # a box thinner than 3 cells (the pore scenes' 10.24 a depth) gets the all-pairs
+    # builder: the same ids in the same order as jax-md's Dense list, the same capacity,
+    # and no int64 -> int32 scatter (jax-md's own allocate warns in float64; a future
+    # JAX raises)
+    import warnings
+
+    rng = np.random.default_rng(3)
+    n = 600
+    box = (30.0, 12.0, 4.0)
+    pos = jnp.asarray(rng.uniform(0, 1, (n, 3)) * np.asarray(box))
+    assert pos.dtype == jnp.float64
+    disp, _ = dem.make_space(jnp.asarray(box))
+    dense = dem.make_neighbor_fn(disp, box, 1.5, 0.3)
+    ref = dem.make_neighbor_fn(disp, box, 1.5, 0.3, builder="jax-md")
+    assert dense.builder == "dense"
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", FutureWarning)
+        nb_d = dense.allocate(pos)
+        moved = jnp.mod(pos + jnp.asarray(rng.normal(0, 0.1, (n, 3))), jnp.asarray(box)[None, :])
+        a = dense.update(nb_d, moved)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", FutureWarning)  # jax-md's own int64 scatter
+        nb_r = ref.allocate(pos)
+        b = ref.update(nb_r, moved)
+    assert nb_d.idx.shape == nb_r.idx.shape and nb_d.idx.dtype == jnp.int32
+    np.testing.assert_array_equal(np.asarray(nb_d.idx), np.asarray(nb_r.idx))
+    np.testing.assert_array_equal(np.asarray(a.idx), np.asarray(b.idx))
+    idx = np.asarray(a.idx)
+    pairs = {(i, int(j)) for i in range(n) for j in idx[i] if j < n}
+    assert pairs == _brute_pairs(np.asarray(moved), np.asarray(box), 1.8)
+    crowd = moved.at[:30].set(jnp.full((30, 3), 2.0) + 0.01 * jnp.arange(30.0)[:, None] / 30)
+    assert bool(dense.update(nb_d, crowd).did_buffer_overflow) and not bool(a.did_buffer_overflow)
+
+
 def test_gradient_through_a_collision_rollout():
     # jax.grad through 2000 velocity-Verlet steps of a head-on Hooke collision (the
     # neighbour list fixed: two particles). Analytic: v_rel' = e v_rel, so

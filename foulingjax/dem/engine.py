@@ -215,8 +215,36 @@ def _sorted_build(pos, box, ncell, rc, K, C):
     slot_k = jnp.where(mask, jnp.cumsum(mask, axis=1) - 1, K)
     out = jnp.full((n, K + 1), n, jnp.int32)
     out = out.at[jnp.arange(n)[:, None], slot_k].set(cand.astype(jnp.int32), mode="drop")[:, :K]
-    over = (jnp.max(jnp.sum(mask, axis=1)) > K) | (jnp.max(count) > C)
-    return out, over
+    most = jnp.max(jnp.sum(mask, axis=1))
+    over = (most > K) | (jnp.max(count) > C)
+    return out, over, most
+
+
+def _dense_build(pos, box, rc, K):
+    """Dense neighbour ids from all N^2 pairs (minimum image), for boxes too small for
+    3 cells of rc per side: what jax-md's Dense list does there (ids ascending), but with
+    int32 candidate ids in float64 runs too (jax-md's are int64 under jax_enable_x64, and
+    scattering them into its int32 list warns now and is an error in future JAX).
+    Returns (idx (N, K), overflow, largest count)."""
+    n = pos.shape[0]
+    boxa = np.asarray(box, float)
+    d2 = 0.0
+    for c in range(3):
+        d = pos[:, c][:, None] - pos[:, c][None, :]
+        d = d - boxa[c] * jnp.floor(d / boxa[c] + 0.5)
+        d2 = d2 + d * d
+    ids = jnp.arange(n, dtype=jnp.int32)
+    mask = (d2 < rc * rc) & (ids[:, None] != ids[None, :])
+    slot_k = jnp.where(mask, jnp.cumsum(mask, axis=1) - 1, K)
+    out = jnp.full((n, K + 1), n, jnp.int32)
+    out = out.at[ids[:, None], slot_k].set(jnp.broadcast_to(ids[None, :], (n, n)), mode="drop")[:, :K]
+    most = jnp.max(jnp.sum(mask, axis=1))
+    return out, most > K, most
+
+
+def _no_update(position, neighbors, **kwargs):
+    raise RuntimeError("this neighbour list was built by foulingjax's own builder: update it with "
+                       "NeighborFns.update, not NeighborList.update")
 
 
 @dataclass(frozen=True)
@@ -235,13 +263,18 @@ class NeighborFns:
     our own, built by sorting particles by cell with the cell capacity set from the
     actual occupancy: 3-5x faster than jax-md's rebuild on CPU (whose cell capacity
     comes from a density estimate and whose candidate set is ~2x larger), checked
-    pair-for-pair against it in the tests. ``builder="jax-md"`` uses jax-md's update."""
+    pair-for-pair against it in the tests. ``builder="dense"`` (the default where the box
+    is too small for 3 cells per side, e.g. the pore scenes' 10.24 a depth) checks all
+    N^2 pairs, as jax-md's Dense list does there, with int32 ids in float64 runs too.
+    ``builder="jax-md"`` uses jax-md's allocate and update. The other builders allocate
+    the list themselves (same capacity rule as jax-md's allocate)."""
 
     neighbor_fn: object
     cutoff: float
     skin: float
     box: tuple = None
     builder: str = "jax-md"
+    capacity_multiplier: float = 1.25
 
     @property
     def _ncell(self):
@@ -249,21 +282,45 @@ class NeighborFns:
         return tuple(int(np.floor(float(b) / rc)) for b in self.box)
 
     def allocate(self, position, extra_capacity=0):
-        # jax-md's cell list relies on NumPy rank promotion internally
-        with jax.numpy_rank_promotion("allow"):
-            nb = self.neighbor_fn.allocate(position, extra_capacity=extra_capacity)
-        if self.builder == "sorted":
+        if self.builder == "jax-md":
+            # jax-md's cell list relies on NumPy rank promotion internally
+            with jax.numpy_rank_promotion("allow"):
+                return self.neighbor_fn.allocate(position, extra_capacity=extra_capacity)
+        # "sorted" / "native" / "dense": allocated here, not by jax-md's allocate, whose candidate
+        # ids are int64 under jax_enable_x64 and are scattered into its int32 list (jax
+        # warns "scatter inputs have incompatible types", an error in future releases).
+        # Same capacity rule as jax-md: int(largest count x capacity_multiplier + extra).
+        position = jnp.asarray(position)
+        rc = self.cutoff + self.skin
+        if self.builder == "dense":
+            cap_c = None
+            _, _, most = _dense_build(position, self.box, rc, 1)
+        else:
             p = np.asarray(position, float)
             ncell = self._ncell
             ci = np.floor(p / (np.asarray(self.box, float) / ncell)).astype(int) % np.asarray(ncell)
             cid = (ci[:, 0] * ncell[1] + ci[:, 1]) * ncell[2] + ci[:, 2]
             occ = int(np.bincount(cid).max())
-            # the capacity rides in the list's static cell_list_capacity field (unused by
-            # this builder otherwise), so a reallocation with a larger one retraces
-            nb = dataclasses.replace(nb, cell_list_capacity=int(1.3 * occ) + 1 + extra_capacity)
-        return nb
+            # the sorted builder's cell capacity rides in the list's static
+            # cell_list_capacity field (so a reallocation with a larger one retraces)
+            cap_c = int(1.3 * occ) + 1 + extra_capacity
+            if self.builder == "native":
+                _, most = native.cell_neighbors(position, self.box, ncell, rc, 1)
+            else:
+                _, _, most = _sorted_build(position, self.box, ncell, rc, 1, cap_c)
+        k = max(1, int(int(most) * self.capacity_multiplier + extra_capacity))
+        nb = partition.NeighborList(
+            idx=jnp.zeros((position.shape[0], k), jnp.int32), reference_position=position,
+            error=partition.PartitionError(jnp.zeros((), jnp.uint8)), cell_list_capacity=cap_c,
+            max_occupancy=k, format=partition.Dense, cell_size=None, cell_list_fn=None,
+            update_fn=_no_update)
+        return self.update(nb, position)
 
     def update(self, nbrs, position):
+        if self.builder == "dense":
+            idx, over, _ = _dense_build(position, self.box, self.cutoff + self.skin, nbrs.idx.shape[1])
+            err = nbrs.error.update(partition.PartitionErrorCode.NEIGHBOR_LIST_OVERFLOW, over)
+            return dataclasses.replace(nbrs, idx=idx, reference_position=position, error=err)
         if self.builder == "native":
             idx, most = native.cell_neighbors(position, self.box, self._ncell, self.cutoff + self.skin,
                                               nbrs.idx.shape[1])
@@ -271,7 +328,7 @@ class NeighborFns:
                                     most > nbrs.idx.shape[1])
             return dataclasses.replace(nbrs, idx=idx, reference_position=position, error=err)
         if self.builder == "sorted":
-            idx, over = _sorted_build(position, self.box, self._ncell, self.cutoff + self.skin,
+            idx, over, _ = _sorted_build(position, self.box, self._ncell, self.cutoff + self.skin,
                                       nbrs.idx.shape[1], nbrs.cell_list_capacity)
             err = nbrs.error.update(partition.PartitionErrorCode.NEIGHBOR_LIST_OVERFLOW, over)
             return dataclasses.replace(nbrs, idx=idx, reference_position=position, error=err)
@@ -283,7 +340,8 @@ def make_neighbor_fn(displacement_fn, box, cutoff, skin, capacity_multiplier=1.2
     """Neighbour list over pairs closer than ``cutoff + skin`` (jax-md
     ``partition.neighbor_list``, Dense format, cell list). ``cutoff`` is the largest
     centre distance at which a pair interacts (2 R_max + the pair-force range).
-    ``builder``: "auto" (native, else sorted, where possible), "native", "sorted" or "jax-md"."""
+    ``builder``: "auto" (native, else sorted, where the box holds 3 cells per side; else
+    dense), "native", "sorted", "dense" (all pairs, :func:`_dense_build`) or "jax-md"."""
     if not skin > 0:
         raise ValueError(f"skin must be positive (a length), got {skin!r}")
     fn = partition.neighbor_list(displacement_fn, jnp.asarray(box), cutoff + skin,
@@ -293,15 +351,15 @@ def make_neighbor_fn(displacement_fn, box, cutoff, skin, capacity_multiplier=1.2
     ok = all(b / (cutoff + skin) >= 3 for b in boxt)
     if builder == "auto":
         builder = ("native" if ok and jax.default_backend() == "cpu" and native.available()
-                   else "sorted" if ok else "jax-md")
-    if builder not in ("native", "sorted", "jax-md"):
-        raise ValueError(f"builder must be 'auto', 'native', 'sorted' or 'jax-md'; got {builder!r}")
+                   else "sorted" if ok else "dense")
+    if builder not in ("native", "sorted", "dense", "jax-md"):
+        raise ValueError(f"builder must be 'auto', 'native', 'sorted', 'dense' or 'jax-md'; got {builder!r}")
     if builder in ("sorted", "native") and not ok:
         raise ValueError(f"builder={builder!r} needs at least 3 cells of cutoff + skin per box side")
     if builder == "native" and not native.available():
         raise RuntimeError(f"builder='native': the native DEM kernels could not be built "
                            f"({native.status()['why']})")
-    return NeighborFns(fn, float(cutoff), float(skin), boxt, builder)
+    return NeighborFns(fn, float(cutoff), float(skin), boxt, builder, float(capacity_multiplier))
 
 
 def init_state(position, nbrs, n_walls, velocity=None, active=None, fixed=None, fluid=None):
