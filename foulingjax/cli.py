@@ -1037,7 +1037,8 @@ def cmd_run_pore_clogging(a):
     scene = _load_scene(a, PoreScene, ("volume_fraction", "f_pp", "f_pw", "velocity", "n_max", "seed",
                                        "v_inj_max", "k_stop", "capture_gap", "dt", "grid_spacing",
                                        "coupling_interval", "snapshots", "pore_width", "debye_length",
-                                       "coordination_at", "injection_distance", "inlet_barrier"),
+                                       "coordination_at", "injection_distance", "inlet_barrier",
+                                       "adaptive_dt", "cap_tolerance"),
                         (), "run pore-clogging")
     _jax(True)
     from .io import write_h5
@@ -1093,6 +1094,7 @@ def _print_clogging(a, res, scene):
             **{k: np.asarray(res[k]).tolist()
                for k in ("deposit_v_inj", "deposit_porosity_series", "mean_coordination_series") if k in res},
             "n_capped_steps": res.get("n_capped_steps", 0), "capped_fraction": res.get("capped_fraction"),
+            **{k: res[k] for k in ("dt_min", "rejected_blocks") if k in res},
             "wall_time_s": res["wall_time_s"], "result_file": a.out, "plot": a.plot or None}))
         _warn_capped(res)
         return
@@ -1113,7 +1115,8 @@ def _warn_capped(res, limit=0.01):
         print(f"warning: {100 * f:.0f} % of the free particle-steps hit the displacement cap (0.05 a per "
               "step): the dynamics is limited by the time step, not by the forces, and capture counts are "
               "not converged in dt (strong repulsion: the net forces on the suspended particles reach ~10 U); "
-              "rerun with a smaller --dt until the share is below 1 % (at phi_0 = 10 %, 30 F_h: --dt 0.0025)",
+              "rerun without --fixed-dt (the step then adapts) or with a smaller --dt until the share is "
+              "below 1 % (at phi_0 = 10 %, 30 F_h: --dt 0.0025)",
               file=sys.stderr)
 
 
@@ -1229,7 +1232,16 @@ def build_parser():
     rp.add_argument("--v-inj-max", type=float, default=None, help="stop at this injected volume U t / L (default 3)")
     rp.add_argument("--k-stop", type=float, default=None, help="stop when k/k0 falls below (default 0.02)")
     rp.add_argument("--capture-gap", type=float, default=None, help="gap for irreversible capture, in a (default 0.02)")
-    rp.add_argument("--dt", type=float, default=None, help="time step in a/U_ref (default 0.01)")
+    rp.add_argument("--dt", type=float, default=None,
+                    help="largest time step in a/U_ref (default 0.01); the step is halved for a block where "
+                         "more than --cap-tolerance of the particle-steps hit the 0.05 a displacement cap "
+                         "(strong repulsion), and grows back")
+    rp.add_argument("--fixed-dt", dest="adaptive_dt", action="store_const", const=False, default=None,
+                    help="keep the step at --dt throughout (faster; under strong repulsion the capture counts "
+                         "then depend on dt: see capped_fraction)")
+    rp.add_argument("--cap-tolerance", type=float, default=None,
+                    help="largest share of capped particle-steps in a block before the step is halved "
+                         "(default 0.002)")
     rp.add_argument("--grid-spacing", type=float, default=None, help="Darcy cell size in a (default 1)")
     rp.add_argument("--coupling-interval", type=int, default=None, help="steps between Darcy solves (default 20)")
     rp.add_argument("--snapshots", type=int, default=None, help="position snapshots stored (default 6)")

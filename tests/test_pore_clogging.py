@@ -80,7 +80,7 @@ def test_deposit_porosity_exact_limits_and_dendrite_against_compact_cluster():
 
 
 def test_higher_volume_fraction_clogs_sooner_and_adhesive_deposits_are_dendritic():
-    base = dict(v_inj_max=1.5, snapshots=0)
+    base = dict(v_inj_max=1.3, snapshots=0)  # 20 %: 100 attached by V_inj = 1.2
     lo = run_pore_clogging(PoreScene(volume_fraction=0.05, n_max=250, **base))
     hi = run_pore_clogging(PoreScene(volume_fraction=0.2, n_max=700, **base))
     # seed 001 sec 3.1: at the same injected volume, phi_0 = 20 % has attached more and
@@ -104,7 +104,7 @@ def test_higher_volume_fraction_clogs_sooner_and_adhesive_deposits_are_dendritic
     # the deposit at 100 attached particles (seed 001 figs 9-10) is recorded with its
     # coordination numbers
     hn = np.asarray(hi["coordination_histogram_at_n"])
-    assert hn.sum() >= 100 and hi["v_inj_at_n"] <= 1.5
+    assert hn.sum() >= 100 and hi["v_inj_at_n"] <= 1.3
     assert hi["mean_coordination_at_n"] == pytest.approx(float((np.arange(7) * hn).sum() / hn.sum()))
 
 
@@ -120,9 +120,12 @@ def test_cli_pore_clogging_json_contract(tmp_path):
     # adhesive colloids: the overdamped step resolves the forces (no step hits the cap),
     # so no step-limit warning
     assert d["capped_fraction"] == 0.0 and "warning" not in out.stderr
+    # ... so the step controller never halves the step
+    assert d["rejected_blocks"] == 0 and d["dt_min"] == pytest.approx(0.01)
     assert (tmp_path / "p.h5").exists() and (tmp_path / "p.png").exists()
     for bad_kw, name in ((dict(inlet_barrier="no"), "inlet_barrier"), (dict(momentum_coupling=1), "momentum_coupling"),
-                         (dict(injection_distance=1.5), "injection_distance")):
+                         (dict(injection_distance=1.5), "injection_distance"), (dict(adaptive_dt=1), "adaptive_dt"),
+                         (dict(cap_tolerance=0.0), "cap_tolerance")):
         with pytest.raises(ValueError, match=name):
             PoreScene(**bad_kw).validate()
     bad = subprocess.run([sys.executable, "-m", "foulingjax.cli", "run", "pore-clogging", "--volume-fraction",

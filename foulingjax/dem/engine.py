@@ -94,6 +94,9 @@ class DEMState(NamedTuple):
     n_capped: jnp.ndarray       # () int: overdamped steps whose displacement was capped
     step: jnp.ndarray           # () int: steps taken (seeds the Brownian noise)
     fluid: object = None        # data for Drag.fluid_velocity (e.g. a Darcy velocity grid)
+    dt_scale: object = None     # () float or None: the overdamped step runs dt x dt_scale
+                                # (a traced value: a host-side step controller changes it
+                                # without recompiling; None = 1)
 
 
 @dataclass(frozen=True)
@@ -579,7 +582,9 @@ def overdamped(field_: ForceField, box, shift_fn, particles: Particles, dt,
     SI runs (0: no Brownian motion); ``key`` a PRNG key for the noise (folded with the
     step counter). ``stick_gap`` switches on the irreversible-adhesion rule of seeds 001
     and 004: a free particle whose surface gap to a wall or to a fixed particle falls
-    below stick_gap is fixed for the rest of the run."""
+    below stick_gap is fixed for the rest of the run. With ``state.dt_scale`` set (an
+    array), the step is dt x dt_scale: an adaptive controller outside jit (the pore
+    scene's) halves it where the cap binds and grows it back, with no recompilation."""
     if field_.drag is None:
         raise ValueError("overdamped: the force field needs a Drag (viscosity and fluid velocity)")
     force_fn = make_force_fn(field_, box, particles)
@@ -598,18 +603,20 @@ def overdamped(field_: ForceField, box, shift_fn, particles: Particles, dt,
 
     def step_fn(st):
         free = (st.active & ~st.fixed)[:, None]
+        h_dt = dt if st.dt_scale is None else dt * st.dt_scale
         f, tq, h, t, wh, wt = force_fn(st.position, jnp.zeros_like(st.position),
-                                       jnp.zeros_like(st.position), st, dt)
-        dx = dt * (field_.drag.velocity(st.position, st.fluid) + f / gam)
+                                       jnp.zeros_like(st.position), st, h_dt)
+        dx = h_dt * (field_.drag.velocity(st.position, st.fluid) + f / gam)
         if noise_amp is not None:
-            dx = dx + noise_amp * jax.random.normal(jax.random.fold_in(key, st.step),
-                                                    dx.shape, dx.dtype)
+            amp = noise_amp if st.dt_scale is None else noise_amp * jnp.sqrt(st.dt_scale)
+            dx = dx + amp * jax.random.normal(jax.random.fold_in(key, st.step),
+                                              dx.shape, dx.dtype)
         ln = jnp.sqrt(jnp.sum(dx**2, axis=-1, keepdims=True))
         capped = ln > cap
         dx = jnp.where(capped, dx * cap / jnp.where(capped, ln, 1.0), dx)
         n_capped = st.n_capped + jnp.sum(capped[:, 0] & free[:, 0]).astype(jnp.int32)
         pos = jnp.where(free, shift_fn(st.position, dx), st.position)
-        st = st._replace(position=pos, force=f, velocity=jnp.where(free, dx / dt, 0.0),
+        st = st._replace(position=pos, force=f, velocity=jnp.where(free, dx / h_dt, 0.0),
                          wall_history=wh, wall_touching=wt, n_capped=n_capped,
                          step=st.step + 1)
         if stick_gap is not None:

@@ -18,20 +18,24 @@ the detailed flow around each particle.
 What it reproduces of seed 001 at phi_0 = 10 % (tests/test_pore_clogging.py,
 tests/test_clogging_repulsion.py): higher inlet volume fraction clogs sooner; adhesive
 deposits are dendritic (coordination mostly 1-2); repulsion suppresses capture (60 F_h
-stalls it; with a force-resolved step, 30 F_h too). Step limit: under repulsion the net
-forces on the suspended particles reach ~10 U (each interacts with ~170 others within
-the 12 a cut-off of the 4 a Debye length; the injected slab is pushed off the inlet), so
-at the default dt = 0.01 many overdamped steps hit the 0.05 a displacement cap and the
-repulsive capture counts are not converged in dt (``capped_fraction`` in the results;
-the command warns above 1 %). At 10 %, 30 F_h, attached by V_inj = 2: 80-122 (three
-seeds) at dt = 0.01 (37 % of steps capped), 31-35 at 0.005, 16 at 0.0025 (1 % capped,
-then 19 / 22 by V_inj = 3 / 4); 60 F_h: 36 at both 0.01 and 0.005. The adhesive runs
-are not step-limited (no capped step). What it does not reproduce: the repulsion does
-not delay the *first* capture (the slab's front, driven ahead of the fluid, reaches the
-obstacle faces at V_inj ~ 0.3), and the seed's capture at 30 F_h after a critical
-volume (its "interaction-pushing" of accumulated particles through the barrier) does
-not come: the mean-field Darcy drag on a held cluster is too weak to push it through.
-The denser 30 F_h deposits of step-limited runs are an artefact of the cap.
+stalls it; with a force-resolved step, 30 F_h too). Step control: under repulsion the
+net forces on the suspended particles reach ~10 U (each interacts with ~170 others
+within the 12 a cut-off of the 4 a Debye length; the injected slab is pushed off the
+inlet), and at a fixed dt = 0.01 many overdamped steps hit the 0.05 a displacement cap,
+so the capture counts depend on dt (10 %, 30 F_h, attached by V_inj = 2: 80-122 over
+three seeds at dt = 0.01 with 37 % of steps capped, 31-35 at 0.005, 16 at 0.0025 with
+1 % capped). So the step adapts (``adaptive_dt``, :class:`CapController`): a coupling
+block in which more than ``cap_tolerance`` (0.2 %) of the free particle-steps were capped
+is rerun at half the step, and the step grows back after 20 calm blocks. At 30 F_h it
+settles at dt/8-dt/16 (capped share 7e-6; 12 / 17 / 18 attached by V_inj = 1 / 2 / 3,
+against 13 / 16 / 19 at a fixed 0.0025; 412 s to V_inj = 3 in float32 here); adhesive
+runs keep dt = 0.01 (no capped step). ``--fixed-dt`` keeps dt fixed and the command warns
+when more than 1 % of the steps were capped (``capped_fraction``). What it does not
+reproduce: the repulsion does not delay the *first* capture (the slab's front, driven
+ahead of the fluid, reaches the obstacle faces at V_inj ~ 0.3), and the seed's capture
+at 30 F_h after a critical volume (its "interaction-pushing" of accumulated particles
+through the barrier) does not come: the mean-field Darcy drag on a held cluster is too
+weak to push it through. The denser 30 F_h deposits of step-limited runs are an artefact of the cap.
 
 Units: lengths in particle radii a, velocities in the reference inlet velocity U_ref,
 viscosity 1, so time is in a/U_ref and forces in mu a U_ref. Force scale F_h: the
@@ -90,7 +94,7 @@ import numpy as np
 from .. import dem
 from ..dem import darcy, forces
 
-__all__ = ["PoreScene", "run_pore_clogging", "pore_walls", "coordination_numbers", "deposit_porosity"]
+__all__ = ["PoreScene", "CapController", "run_pore_clogging", "pore_walls", "coordination_numbers", "deposit_porosity"]
 
 @dataclass(frozen=True)
 class PoreScene:
@@ -114,7 +118,9 @@ class PoreScene:
     debye_length: float = 4.0
     edl_range: float = 12.0
     capture_gap: float = 0.02
-    dt: float = 0.01
+    dt: float = 0.01                     # time step (with adaptive_dt: the largest one)
+    adaptive_dt: bool = True             # halve the step where the 0.05 a displacement cap binds
+    cap_tolerance: float = 0.002         # adaptive_dt: largest share of capped free particle-steps in a block
     grid_spacing: float = 1.0            # Darcy cells, in a
     coupling_interval: int = 20          # steps between Darcy solves
     snapshots: int = 6
@@ -149,6 +155,8 @@ class PoreScene:
         need("force_scale", lambda v: fin(v) and 0 < v <= 100, "in (0, 100] (units of 6 pi mu a U_ref)")
         need("grid_spacing", lambda v: fin(v) and 0.25 <= v <= 4.0, "in [0.25, 4] (units of a)")
         # stability: a step may carry a particle at most ~0.05 a at the pore velocity
+        need("adaptive_dt", lambda v: isinstance(v, bool), "True or False")
+        need("cap_tolerance", lambda v: fin(v) and 0 < v < 1, "in (0, 1) (a share of particle-steps)")
         u_pore = self.velocity * self.width / self.pore_width
         if not (fin(self.dt) and self.dt > 0):
             raise ValueError(f"dt must be a positive number; got {self.dt!r}")
@@ -225,6 +233,35 @@ def deposit_porosity(pos, fixed, radius, box, walls=(), probe=3.0, n_points=400)
     per = fluid.reshape(len(p), n_points).sum(1)
     sol = (solid & fluid).reshape(len(p), n_points).sum(1)
     return float(1.0 - np.mean(sol / np.maximum(per, 1)))
+
+
+class CapController:
+    """Host-side step controller of the overdamped runs (``adaptive_dt``). The step is
+    dt x scale with scale = 2^-m, m = 0 .. ``max_halvings``. After each block of steps,
+    :meth:`judge` gets the number of capped free particle-steps in it and the number of
+    free particle-steps: a block in which more than ``tolerance`` of them hit the
+    displacement cap is rejected (the caller reruns it from its starting state at half
+    the step), unless the step is already the smallest; after ``calm`` accepted blocks
+    in a row without a capped step the step doubles, up to dt. So the dynamics is set by
+    the forces, not by the cap, wherever the forces allow, and the cost of a small step
+    is paid only while the forces need it (the jammed repulsive suspension)."""
+
+    def __init__(self, tolerance=0.002, calm=20, max_halvings=6):
+        self.tolerance, self.calm, self.min_scale = float(tolerance), int(calm), 0.5 ** int(max_halvings)
+        self.scale, self.rejected, self._calm = 1.0, 0, 0
+
+    def judge(self, capped, free):
+        """(accept this block, scale for the next block or for the rerun)."""
+        if capped > self.tolerance * max(free, 1) and self.scale > self.min_scale:
+            self.scale *= 0.5
+            self.rejected += 1
+            self._calm = 0
+            return False, self.scale
+        self._calm = self._calm + 1 if capped == 0 else 0
+        if self._calm >= self.calm and self.scale < 1.0:
+            self.scale = min(1.0, 2.0 * self.scale)
+            self._calm = 0
+        return True, self.scale
 
 
 def run_pore_clogging(s: PoreScene, progress=None):
@@ -317,6 +354,9 @@ def run_pore_clogging(s: PoreScene, progress=None):
     fixed = jnp.zeros(n, bool)
     u0, q0 = flow(pos0, fixed, active, jnp.zeros_like(pos0))
     st = dem.init_state(pos0, nbrs, len(walls), active=active, fixed=fixed, fluid=u0)
+    ctl = CapController(s.cap_tolerance) if s.adaptive_dt else None
+    scale = 1.0
+    st = st._replace(dt_scale=jnp.asarray(scale, pos0.dtype))
     _, step = dem.overdamped(field_, box, shift, parts, s.dt, max_step=max_step, stick_gap=s.capture_gap)
     runner = dem.make_runner(step, nfn, box, block)
 
@@ -328,7 +368,7 @@ def run_pore_clogging(s: PoreScene, progress=None):
     next_inj = 0.0
     next_slot = 0
     n_injected = 0
-    series = {k: [] for k in ("v_inj", "n_attached", "k_over_k0", "n_injected", "n_in_domain")}
+    series = {k: [] for k in ("v_inj", "n_attached", "k_over_k0", "n_injected", "n_in_domain", "dt")}
     snaps, snap_v = [], []
     t_end = s.v_inj_max * L_ref / s.velocity
     snap_times = list(np.linspace(0, t_end, s.snapshots + 1)[1:]) if s.snapshots else []
@@ -345,7 +385,7 @@ def run_pore_clogging(s: PoreScene, progress=None):
         act = np.array(st.active)
         fix = np.array(st.fixed)
         changed = False
-        while next_inj <= t + block * s.dt:
+        while next_inj <= t + block * s.dt * scale:
             if next_slot >= n:
                 free_slots = np.nonzero(~act)[0]
                 if len(free_slots) == 0:
@@ -390,11 +430,20 @@ def run_pore_clogging(s: PoreScene, progress=None):
         if changed:
             st = st._replace(position=jnp.asarray(pos), active=jnp.asarray(act), fixed=jnp.asarray(fix),
                              velocity=jnp.zeros_like(st.position))
+        st_prev, nbrs_prev = st, nbrs
         st, nbrs, ok = dem.run_checked(runner, nfn, st, nbrs, 1, "pore-clogging")
         if not ok:
             realloc += 1
             continue
-        t += block * s.dt
+        dt_now = s.dt * scale
+        if ctl is not None:
+            accept, scale = ctl.judge(int(st.n_capped) - int(st_prev.n_capped),
+                                      block * int(jnp.sum(st.active & ~st.fixed)))
+            if not accept:
+                st, nbrs = st_prev._replace(dt_scale=jnp.asarray(scale, st_prev.position.dtype)), nbrs_prev
+                continue
+            st = st._replace(dt_scale=jnp.asarray(scale, st.position.dtype))
+        t += block * dt_now
         # two-way coupling: the flow sees the deposit
         u, q = flow(st.position, st.fixed & st.active, st.active & ~st.fixed, st.velocity)
         st = st._replace(fluid=u)
@@ -405,6 +454,7 @@ def run_pore_clogging(s: PoreScene, progress=None):
         series["k_over_k0"].append(k_rel)
         series["n_injected"].append(int(n_injected))
         series["n_in_domain"].append(int(np.asarray(st.active).sum()))
+        series["dt"].append(dt_now)
         # (flow() changes neither mask: the counts just taken are those of the block)
         free_steps += block * (series["n_in_domain"][-1] - series["n_attached"][-1])
         if len(series["v_inj"]) % s.porosity_every == 0 and fixed_np.any():
@@ -460,6 +510,10 @@ def run_pore_clogging(s: PoreScene, progress=None):
         # at dt = 0.01 with 37 % capped, 45 at dt = 0.005 with 21 %)
         "capped_fraction": float(st.n_capped) / max(free_steps, 1),
         "neighbor_reallocations": realloc, "t_injec": t_inj,
+        # adaptive_dt: blocks rerun at half the step because the cap bound, and the
+        # smallest step taken
+        "rejected_blocks": ctl.rejected if ctl is not None else 0,
+        "dt_min": float(min(series["dt"])) if series["dt"] else s.dt,
         "wall_time_s": time.perf_counter() - t0,
         "scene": {k: v for k, v in asdict(s).items()},
     })
