@@ -27,9 +27,11 @@ def _at(res, v):
 
 def test_strong_repulsion_suppresses_capture_and_the_inlet_holds_the_suspension(capsys):
     # (a buffer of 400 slots: ~245 injected by V_inj = 2, the slots of those that left reused).
-    # A fixed dt = 0.01 (--fixed-dt) is step-limited at 60 F_h (asserted below), but this
-    # result is not: 36 attached by V_inj = 2 at dt = 0.01 and at dt = 0.005 alike; with
-    # the step controller the run would take ~8x longer
+    # A fixed dt = 0.01 (--fixed-dt), for speed: at 60 F_h it is step-limited (asserted
+    # below; 36 attached by V_inj = 2 at dt = 0.01 and 0.005 alike), and the force-resolved
+    # run (adaptive step, down to dt/16) captures even fewer, 10 by V_inj = 2 (the slow
+    # test below, and calibration/pore_repulsion.py --f 60 --v-inj-max 2): the
+    # suppression asserted here holds in both
     res = run_pore_clogging(PoreScene(volume_fraction=0.1, f_pp=60.0, f_pw=60.0, v_inj_max=2.0, snapshots=0,
                                       n_max=400, adaptive_dt=False))
     # the particle-tight inlet keeps a repulsive suspension in: before anything can
@@ -86,3 +88,18 @@ def test_cap_controller_rule():
     assert [c.judge(0, 1000) for _ in range(6)][-1] == (True, 1.0)
     assert [c.judge(0, 1000) for _ in range(6)][-1] == (True, 1.0)  # never above dt
     assert c.rejected == 2
+
+
+@pytest.mark.slow
+def test_strong_repulsion_suppresses_capture_force_resolved():
+    # the force-resolved version of the first test (adaptive step; ~3 min): at 60 F_h the
+    # step settles at dt/16, and capture stalls from V_inj ~ 0.5 (6 / 8 / 9 attached by
+    # V_inj = 0.5 / 1 / 1.5 of ~185 injected; most of the suspension is pushed through
+    # the pore and out)
+    s = PoreScene(volume_fraction=0.1, f_pp=60.0, f_pw=60.0, v_inj_max=1.5, snapshots=0, n_max=300)
+    res = run_pore_clogging(s)
+    assert res["capped_fraction"] < s.cap_tolerance and res["dt_min"] <= s.dt / 8
+    assert res["n_attached"][-1] < 0.1 * res["n_injected"][-1]
+    injected_late = res["n_injected"][-1] - res["n_injected"][np.searchsorted(res["v_inj"], 1.0)]
+    assert injected_late > 40
+    assert res["n_attached"][-1] - _at(res, 1.0) < 0.1 * injected_late

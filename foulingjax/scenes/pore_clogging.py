@@ -24,10 +24,10 @@ within the 12 a cut-off of the 4 a Debye length; the injected slab is pushed off
 inlet), and at a fixed dt = 0.01 many overdamped steps hit the 0.05 a displacement cap,
 so the capture counts depend on dt (10 %, 30 F_h, attached by V_inj = 2: 80-122 over
 three seeds at dt = 0.01 with 37 % of steps capped, 31-35 at 0.005, 16 at 0.0025 with
-1 % capped). So the step adapts (``adaptive_dt``, :class:`CapController`): a coupling
+1 % capped; 60 F_h: 36 at both 0.01 and 0.005, yet 10 when resolved). So the step adapts (``adaptive_dt``, :class:`CapController`): a coupling
 block in which more than ``cap_tolerance`` (0.2 %) of the free particle-steps were capped
 is rerun at half the step, and the step grows back after 20 calm blocks. At 30 F_h it
-settles at dt/8-dt/16 (capped share 7e-6; 12 / 17 / 18 attached by V_inj = 1 / 2 / 3,
+settles at dt/8-dt/16, 60 F_h at dt/16 (capped share 7e-6; 30 F_h: 12 / 17 / 18 attached by V_inj = 1 / 2 / 3,
 against 13 / 16 / 19 at a fixed 0.0025; 412 s to V_inj = 3 in float32 here); adhesive
 runs keep dt = 0.01 (no capped step). ``--fixed-dt`` keeps dt fixed and the command warns
 when more than 1 % of the steps were capped (``capped_fraction``). What it does not
