@@ -81,8 +81,8 @@ def test_deposit_porosity_exact_limits_and_dendrite_against_compact_cluster():
 
 def test_higher_volume_fraction_clogs_sooner_and_adhesive_deposits_are_dendritic():
     base = dict(v_inj_max=1.3, snapshots=0)  # 20 %: 100 attached by V_inj = 1.2
-    lo = run_pore_clogging(PoreScene(volume_fraction=0.05, n_max=250, **base))
-    hi = run_pore_clogging(PoreScene(volume_fraction=0.2, n_max=700, **base))
+    lo = run_pore_clogging(PoreScene(volume_fraction=0.05, n_max=150, **base))  # 81 injected
+    hi = run_pore_clogging(PoreScene(volume_fraction=0.2, n_max=450, **base))   # 323 injected
     # seed 001 sec 3.1: at the same injected volume, phi_0 = 20 % has attached more and
     # lost more permeability than 5 %
     assert lo["v_inj_first_capture"] is not None
@@ -110,7 +110,7 @@ def test_higher_volume_fraction_clogs_sooner_and_adhesive_deposits_are_dendritic
 
 def test_cli_pore_clogging_json_contract(tmp_path):
     out = subprocess.run([sys.executable, "-m", "foulingjax.cli", "run", "pore-clogging", "--v-inj-max", "0.1",
-                          "--volume-fraction", "0.05", "--out", str(tmp_path / "p.h5"), "--plot",
+                          "--volume-fraction", "0.05", "--n-max", "60", "--out", str(tmp_path / "p.h5"), "--plot",
                           str(tmp_path / "p.png"), "--json"], capture_output=True, text=True, timeout=600)
     assert out.returncode == 0, out.stderr
     d = json.loads(out.stdout)

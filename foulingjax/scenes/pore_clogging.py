@@ -74,7 +74,7 @@ at the capture distance (see :func:`_pair_force_fns`).
 
 Observables (per coupling step): normalised injected volume V_inj = U t / L, number
 attached, k/k0 (Darcy, seed 001 eq 17), additional resistance k0/k - 1 (in units of
-1/k0); every ``porosity_every`` coupling steps the mean coordination number of the
+1/k0); every ``porosity_every`` coupling intervals (of dt) the mean coordination number of the
 attached particles (particle-particle bonds closer than 2 x capture_gap) and the
 deposit porosity (:func:`deposit_porosity`: the mean local porosity within 3a of each
 attached particle, obstacles excluded); at the end (and at ``coordination_at``
@@ -126,7 +126,7 @@ class PoreScene:
     snapshots: int = 6
     injection_distance: float = 2.05     # smallest centre distance of an injected particle to the others, a
     coordination_at: int = 100           # also record the coordination numbers when this many are attached (seed 001 figs 9-10)
-    porosity_every: int = 10             # coupling steps between deposit porosity / coordination records
+    porosity_every: int = 10             # coupling intervals (block x dt of time) between deposit porosity / coordination records
     momentum_coupling: bool = True       # suspended particles push on the fluid (see flow())
     inlet_barrier: bool = True           # particle-tight inlet plane (see run_pore_clogging)
 
@@ -379,6 +379,7 @@ def run_pore_clogging(s: PoreScene, progress=None):
     coord_at, v_coord_at = None, None
     deposit = {"v_inj": [], "porosity": [], "coordination": []}
     free_steps = 0  # free particle-steps (counted per coupling block), for capped_fraction
+    t_next_porosity = s.porosity_every * block * s.dt * (1.0 - 1e-9)
     while t < t_end:
         # injection (host side, between blocks): one particle per t_injec
         pos = np.array(st.position)
@@ -457,7 +458,10 @@ def run_pore_clogging(s: PoreScene, progress=None):
         series["dt"].append(dt_now)
         # (flow() changes neither mask: the counts just taken are those of the block)
         free_steps += block * (series["n_in_domain"][-1] - series["n_attached"][-1])
-        if len(series["v_inj"]) % s.porosity_every == 0 and fixed_np.any():
+        # every porosity_every coupling intervals of the largest step (block x dt) of
+        # time, so that a run whose step was halved does not record (and pay for) more
+        if t >= t_next_porosity and fixed_np.any():
+            t_next_porosity = t + s.porosity_every * block * s.dt * (1.0 - 1e-9)
             pos_np = np.asarray(st.position)
             deposit["v_inj"].append(s.velocity * t / L_ref)
             deposit["porosity"].append(deposit_porosity(pos_np, fixed_np, a, box, walls))
