@@ -245,6 +245,10 @@ def _dense_build(pos, box, rc, K):
     return out, most > K, most
 
 
+_dense_build_jit = jax.jit(_dense_build, static_argnums=(1, 2, 3))
+_sorted_build_jit = jax.jit(_sorted_build, static_argnums=(1, 2, 3, 4, 5))
+
+
 def _no_update(position, neighbors, **kwargs):
     raise RuntimeError("this neighbour list was built by foulingjax's own builder: update it with "
                        "NeighborFns.update, not NeighborList.update")
@@ -295,9 +299,10 @@ class NeighborFns:
         # Same capacity rule as jax-md: int(largest count x capacity_multiplier + extra).
         position = jnp.asarray(position)
         rc = self.cutoff + self.skin
+        # (jitted here: eagerly, each jnp op would compile anew for every new shape)
         if self.builder == "dense":
             cap_c = None
-            _, _, most = _dense_build(position, self.box, rc, 1)
+            _, _, most = _dense_build_jit(position, self.box, rc, 1)
         else:
             p = np.asarray(position, float)
             ncell = self._ncell
@@ -310,14 +315,21 @@ class NeighborFns:
             if self.builder == "native":
                 _, most = native.cell_neighbors(position, self.box, ncell, rc, 1)
             else:
-                _, _, most = _sorted_build(position, self.box, ncell, rc, 1, cap_c)
+                _, _, most = _sorted_build_jit(position, self.box, ncell, rc, 1, cap_c)
         k = max(1, int(int(most) * self.capacity_multiplier + extra_capacity))
-        nb = partition.NeighborList(
-            idx=jnp.zeros((position.shape[0], k), jnp.int32), reference_position=position,
-            error=partition.PartitionError(jnp.zeros((), jnp.uint8)), cell_list_capacity=cap_c,
+        if self.builder == "dense":
+            idx, over, _ = _dense_build_jit(position, self.box, rc, k)
+        elif self.builder == "native":
+            idx, m = native.cell_neighbors(position, self.box, ncell, rc, k)
+            over = m > k
+        else:
+            idx, over, _ = _sorted_build_jit(position, self.box, ncell, rc, k, cap_c)
+        err = partition.PartitionError(jnp.zeros((), jnp.uint8)).update(
+            partition.PartitionErrorCode.NEIGHBOR_LIST_OVERFLOW, over)
+        return partition.NeighborList(
+            idx=idx, reference_position=position, error=err, cell_list_capacity=cap_c,
             max_occupancy=k, format=partition.Dense, cell_size=None, cell_list_fn=None,
             update_fn=_no_update)
-        return self.update(nb, position)
 
     def update(self, nbrs, position):
         if self.builder == "dense":

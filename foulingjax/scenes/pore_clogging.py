@@ -86,6 +86,7 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import asdict, dataclass
+from functools import partial
 
 import jax
 import jax.numpy as jnp
@@ -204,6 +205,11 @@ def coordination_numbers(pos, fixed, radius, box, gap):
     return ((r - 2 * radius) < gap).sum(1)
 
 
+@partial(jax.jit, static_argnums=0)
+def _outside_wall(wall, pts):
+    return wall.distance(pts)[0] > 0
+
+
 def deposit_porosity(pos, fixed, radius, box, walls=(), probe=3.0, n_points=400):
     """Mean local porosity of the deposit (host, NumPy/SciPy): around each attached
     particle, the share of the fluid part of a ball of radius ``probe`` x ``radius``
@@ -228,8 +234,14 @@ def deposit_porosity(pos, fixed, radius, box, walls=(), probe=3.0, n_points=400)
     d, _ = tree.query(np.mod(pts, L), k=1, distance_upper_bound=radius)
     solid = np.isfinite(d)
     fluid = np.ones(len(pts), bool)
-    for w in walls:
-        fluid &= np.asarray(w.distance(jnp.asarray(pts))[0]) > 0
+    if walls:
+        # padded to a power of two and jitted per wall: the point count changes with
+        # every new attached particle, and eager jnp ops would compile anew each time
+        m = len(pts)
+        padded = np.zeros((1 << (m - 1).bit_length(), 3), pts.dtype)
+        padded[:m] = pts
+        for w in walls:
+            fluid &= np.asarray(_outside_wall(w, jnp.asarray(padded)))[:m]
     per = fluid.reshape(len(p), n_points).sum(1)
     sol = (solid & fluid).reshape(len(p), n_points).sum(1)
     return float(1.0 - np.mean(sol / np.maximum(per, 1)))
