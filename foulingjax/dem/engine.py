@@ -298,12 +298,9 @@ class NeighborFns:
         # warns "scatter inputs have incompatible types", an error in future releases).
         # Same capacity rule as jax-md: int(largest count x capacity_multiplier + extra).
         position = jnp.asarray(position)
-        rc = self.cutoff + self.skin
         # (jitted here: eagerly, each jnp op would compile anew for every new shape)
-        if self.builder == "dense":
-            cap_c = None
-            _, _, most = _dense_build_jit(position, self.box, rc, 1)
-        else:
+        cap_c = None
+        if self.builder != "dense":
             p = np.asarray(position, float)
             ncell = self._ncell
             ci = np.floor(p / (np.asarray(self.box, float) / ncell)).astype(int) % np.asarray(ncell)
@@ -312,18 +309,9 @@ class NeighborFns:
             # the sorted builder's cell capacity rides in the list's static
             # cell_list_capacity field (so a reallocation with a larger one retraces)
             cap_c = int(1.3 * occ) + 1 + extra_capacity
-            if self.builder == "native":
-                _, most = native.cell_neighbors(position, self.box, ncell, rc, 1)
-            else:
-                _, _, most = _sorted_build_jit(position, self.box, ncell, rc, 1, cap_c)
+        _, _, most = self._build(position, 1, cap_c, jit=True)
         k = max(1, int(int(most) * self.capacity_multiplier + extra_capacity))
-        if self.builder == "dense":
-            idx, over, _ = _dense_build_jit(position, self.box, rc, k)
-        elif self.builder == "native":
-            idx, m = native.cell_neighbors(position, self.box, ncell, rc, k)
-            over = m > k
-        else:
-            idx, over, _ = _sorted_build_jit(position, self.box, ncell, rc, k, cap_c)
+        idx, over, _ = self._build(position, k, cap_c, jit=True)
         err = partition.PartitionError(jnp.zeros((), jnp.uint8)).update(
             partition.PartitionErrorCode.NEIGHBOR_LIST_OVERFLOW, over)
         return partition.NeighborList(
@@ -331,24 +319,24 @@ class NeighborFns:
             max_occupancy=k, format=partition.Dense, cell_size=None, cell_list_fn=None,
             update_fn=_no_update)
 
-    def update(self, nbrs, position):
+    def _build(self, position, k, cell_capacity, jit=False):
+        """(idx (N, k), overflow, largest neighbour count) from this list's own builder."""
+        rc = self.cutoff + self.skin
         if self.builder == "dense":
-            idx, over, _ = _dense_build(position, self.box, self.cutoff + self.skin, nbrs.idx.shape[1])
-            err = nbrs.error.update(partition.PartitionErrorCode.NEIGHBOR_LIST_OVERFLOW, over)
-            return dataclasses.replace(nbrs, idx=idx, reference_position=position, error=err)
+            return (_dense_build_jit if jit else _dense_build)(position, self.box, rc, k)
         if self.builder == "native":
-            idx, most = native.cell_neighbors(position, self.box, self._ncell, self.cutoff + self.skin,
-                                              nbrs.idx.shape[1])
-            err = nbrs.error.update(partition.PartitionErrorCode.NEIGHBOR_LIST_OVERFLOW,
-                                    most > nbrs.idx.shape[1])
-            return dataclasses.replace(nbrs, idx=idx, reference_position=position, error=err)
-        if self.builder == "sorted":
-            idx, over, _ = _sorted_build(position, self.box, self._ncell, self.cutoff + self.skin,
-                                      nbrs.idx.shape[1], nbrs.cell_list_capacity)
-            err = nbrs.error.update(partition.PartitionErrorCode.NEIGHBOR_LIST_OVERFLOW, over)
-            return dataclasses.replace(nbrs, idx=idx, reference_position=position, error=err)
-        with jax.numpy_rank_promotion("allow"):
-            return nbrs.update(position)
+            idx, most = native.cell_neighbors(position, self.box, self._ncell, rc, k)
+            return idx, most > k, most
+        return (_sorted_build_jit if jit else _sorted_build)(position, self.box, self._ncell, rc, k,
+                                                              cell_capacity)
+
+    def update(self, nbrs, position):
+        if self.builder == "jax-md":
+            with jax.numpy_rank_promotion("allow"):
+                return nbrs.update(position)
+        idx, over, _ = self._build(position, nbrs.idx.shape[1], nbrs.cell_list_capacity)
+        err = nbrs.error.update(partition.PartitionErrorCode.NEIGHBOR_LIST_OVERFLOW, over)
+        return dataclasses.replace(nbrs, idx=idx, reference_position=position, error=err)
 
 
 def make_neighbor_fn(displacement_fn, box, cutoff, skin, capacity_multiplier=1.25, builder="auto"):
