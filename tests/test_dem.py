@@ -393,12 +393,12 @@ def test_dense_builder_of_thin_boxes_matches_jax_md_in_float64_without_int64_sca
 def test_gradient_through_a_collision_rollout():
     # jax.grad through 2000 velocity-Verlet steps of a head-on Hooke collision (the
     # neighbour list fixed: two particles). Analytic: v_rel' = e v_rel, so
-    # d v_rel' / d v0 = 2 e (v_rel = 2 v0). The pathwise gradient in v0 reaches it at
-    # first order in dt (the force switches on within one step of the true contact).
-    # In e it equals central differences of the same rollout; it stays about 9 % below
-    # the dt -> 0 value 0.2 at every dt, because the dashpot force c d(delta)/dt is
-    # nonzero when the contact opens and drops to zero there: a jump whose time moves
-    # with e, which a pathwise derivative does not see (README, DEM gradients).
+    # d v_rel' / d e = v_rel = 0.2 and d v_rel' / d v0 = 2 e (v_rel = 2 v0). Both pathwise
+    # gradients reach them at first order in dt. The one in e needs the dashpot weight
+    # of contacts.contact_force: with the dashpot switched on and off at whole steps it
+    # sat 9 % (e = 0.5) and 27 % (e = 0.3) low at every dt (a force jump at a time that
+    # moves with e, which a pathwise derivative does not see). The gradient also equals
+    # central differences of the same rollout (the native forward, the JAX tangents).
     from jax import lax
 
     radius = 1e-3
@@ -410,6 +410,9 @@ def test_gradient_through_a_collision_rollout():
     nbrs = nfn.allocate(pos)
     tc = dem.contact_time(dem.ContactLaw("hooke", stiffness=1e4, restitution=0.5), 0.5e-3,
                           float(parts.mass[0]) / 2)
+    # e = 0.3 and 0.5 for the convergence; 0.02 and 1 (no dashpot) are the edges of the
+    # range, where the gradient must be finite and equal central differences too
+    es = jnp.array([0.3, 0.5, 0.02, 1.0])
 
     def make(div):
         dt = tc / div
@@ -422,18 +425,29 @@ def test_gradient_through_a_collision_rollout():
             st = lax.fori_loop(0, n, lambda i, s: step(s), init(st))
             return st.velocity[1, 0] - st.velocity[0, 0]
 
-        return jax.jit(vrel), jax.jit(jax.grad(vrel, argnums=(0, 1)))
+        grid = lambda fn: jax.jit(jax.vmap(jax.vmap(fn, (None, 0)), (0, None)))  # noqa: E731
+        return grid(vrel), grid(jax.grad(vrel, argnums=(0, 1)))
 
-    errs = []
+    # the error of a discrete contact depends on where the contact starts within a
+    # step, so it is taken as the largest over impact speeds 0.09-0.11 (phases)
+    v0s = jnp.linspace(0.09, 0.11, 5)
+    err_e, err_v = [], []
     for div in (100, 200):
         f, g = make(div)
-        ge, gv = (float(x) for x in g(0.5, 0.1))
-        errs.append(gv - 1.0)
+        ge, gv = (np.asarray(x) for x in g(es, v0s))
+        assert np.all(np.isfinite(ge)) and np.all(np.isfinite(gv))
         h = 1e-6
-        fd_e = (float(f(0.5 + h, 0.1)) - float(f(0.5 - h, 0.1))) / (2 * h)
-        np.testing.assert_allclose(ge, fd_e, rtol=1e-3)
-        assert 0.17 < ge < 0.19  # the documented pathwise bias (0.2 as dt -> 0)
-    assert 1.7 < errs[0] / errs[1] < 2.3 and abs(errs[1]) < 0.06, errs
+        hi = jnp.minimum(es + h, 1.0)  # e <= 1: at e = 1 the difference is centred at 1 - h
+        fd_e = (np.asarray(f(hi, v0s)) - np.asarray(f(hi - 2 * h, v0s))) / (2 * h)
+        np.testing.assert_allclose(ge, fd_e, rtol=1e-4)
+        err_e.append(np.abs(ge[:2] - 2 * np.asarray(v0s)[None, :]).max(axis=1))
+        err_v.append(np.abs(gv[:2] - 2 * np.asarray(es[:2])[:, None]).max(axis=1))
+    err_e, err_v = np.array(err_e), np.array(err_v)
+    # d v'/d e: within 1.2 % at t_c/100 and first order (0.0024, 0.0012 at e = 0.3)
+    assert np.all(err_e[0] < 0.012 * 0.2) and np.all(err_e[1] < 0.006 * 0.2), err_e
+    assert np.all((1.5 < err_e[0] / err_e[1]) & (err_e[0] / err_e[1] < 2.5)), err_e
+    # d v'/d v0 at e = 0.5: first order (0.20, 0.10)
+    assert 1.6 < err_v[0, 1] / err_v[1, 1] < 2.5 and err_v[1, 1] < 0.12, err_v
 
 
 def test_barrier_plane_holds_particles_by_contact_only():

@@ -14,7 +14,9 @@ Laws (``law``):
 * ``"hooke"``: linear spring-dashpot F_n = k_n delta + c_n d(delta)/dt (seed 003 eq 4;
   seed 002 table 5.1), c_n from the restitution coefficient for the pair's effective
   mass (:func:`~foulingjax.interactions.contact.hooke_damping_from_restitution`), so the
-  restitution is exact whatever the masses.
+  restitution is exact whatever the masses. The dashpot is weighted by the fraction of
+  the last step spent in contact, so it switches on and off continuously and gradients
+  in the contact parameters see the contact opening (see :func:`contact_force`).
 * ``"hertz"``: F_n = (4/3) E* sqrt(R) delta^{3/2} plus the Tsuji-type dashpot
   2 sqrt(5/6) beta sqrt(S_n m*) d(delta)/dt, S_n = 2 E* sqrt(R delta),
   beta = -ln e / sqrt(ln^2 e + pi^2) (the damping used by LAMMPS ``granular`` and EDEM;
@@ -166,7 +168,32 @@ def contact_force(law: ContactLaw, n, delta, v_c, radius_i, radius_eff, mass_eff
         f_el = ck.jkr_force(d_pos, law.surface_energy, radius_eff, law.modulus)
         k0 = pair_stiffness(law, radius_eff, delta)
         c_n = ck.hooke_damping_from_restitution(law.restitution, k0, mass_eff)
-    f_n = jnp.where(on, f_el + c_n * delta_dot, 0.0)
+    if law.law == "hooke":
+        # The linear dashpot force c_n d(delta)/dt is nonzero at the instants the
+        # contact closes and opens, so a contact switched on and off at whole steps
+        # puts a jump into the force at a time that moves with the parameters, and a
+        # pathwise gradient (jax.grad through the rollout) misses it: d(v')/de was
+        # 9 % (e = 0.5) to 27 % (e = 0.3) low at every dt. The dashpot is therefore
+        # weighted by the fraction w of the last step during which the surfaces
+        # overlapped, for straight-line motion at the step's velocity (velocity Verlet
+        # evaluates the force at x_n with v_{n-1/2} = (x_n - x_{n-1}) / dt, so
+        # delta_{n-1} = delta_n - d(delta)/dt dt): approaching, w = clip(delta /
+        # travel, 0, 1); separating, w = clip(1 + delta / travel, 0, 1), travel =
+        # |d(delta)/dt| dt. The windows of successive steps tile time exactly (the
+        # fraction of [t_{n-1}, t_n] depends on delta_{n-1} and delta_n only), so the
+        # discrete impulse is a continuous, piecewise smooth function of every
+        # parameter and its gradient converges to the dt -> 0 one
+        # (tests/test_dem.py::test_gradient_through_a_collision_rollout). The elastic
+        # part k delta is continuous at delta = 0 and is not weighted; the Hertz
+        # dashpot vanishes as delta^(1/4) and needs none. A separating pair feels the
+        # partial dashpot for up to one step after ``on`` goes false.
+        travel = jnp.abs(delta_dot) * dt
+        moving = travel > 0
+        frac = delta / jnp.where(moving, travel, 1.0) + jnp.where(delta_dot < 0, 1.0, 0.0)
+        w = jnp.where(moving, jnp.clip(frac, 0.0, 1.0), jnp.where(on, 1.0, 0.0))
+        f_n = jnp.where(on, f_el, 0.0) + w * c_n * delta_dot
+    else:
+        f_n = jnp.where(on, f_el + c_n * delta_dot, 0.0)
     force = scale(f_n, n)
     torque = None
     new_hist = history

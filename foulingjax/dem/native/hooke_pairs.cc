@@ -100,7 +100,33 @@ static ffi::Error HookePairs(ffi::Buffer<T> pos, ffi::Buffer<T> vel, ffi::Buffer
       // slot that was not touching holds a zero spring (the JAX kernel zeroes it and
       // remap_history carries spring and flag together), so most slots cost two reads.
       const bool was = Ci[s];
-      if (!contact) {  // no force; the spring is reset (friction) or carried (none)
+      if (!contact) {  // no spring force; the spring is reset (friction) or carried (none)
+        // the partial dashpot of a separating pair within one step of travel of
+        // contact, w c_n d(delta)/dt with w = clip(1 + delta / (|v_n| dt), 0, 1) (see
+        // contacts.contact_force); w > 0 needs v_n > 0 and d - rs < v_n dt, hence
+        // d^2 - rs^2 < 2 (dr . dv) dt, a cheap necessary test before the square root
+        if (valid) {
+          const F rs = ri + rj;
+          const F ux = V[3 * i] - V[3 * jj], uy = V[3 * i + 1] - V[3 * jj + 1],
+                  uz = V[3 * i + 2] - V[3 * jj + 2];
+          const F rv = dx * ux + dy * uy + dz * uz;
+          if (rv > F(0) && d2 - rs * rs < F(2) * rv * dt) {
+            const F d = std::sqrt(d2);
+            const F vn = rv / d;
+            const F travel = vn * dt;
+            const F w = F(1) + (rs - d) / travel;
+            if (w > F(0)) {
+              const F meff = F(1) / (F(1) / mi + F(1) / M[jj]);
+              const F fn = w * F(2) * zeta * std::sqrt(meff * kn) * (-vn);
+              const F inv_d = F(1) / d;
+              const F px = fn * dx * inv_d, py = fn * dy * inv_d, pz = fn * dz * inv_d;
+              fx += px; fy += py; fz += pz;
+              if (jj < n && mirror(jj, i) >= 0) {
+                Fo[3 * jj] -= px; Fo[3 * jj + 1] -= py; Fo[3 * jj + 2] -= pz;
+              }
+            }
+          }
+        }
         if (was) {
           Co[s] = false;
           if (fr) { Ho[s] = 0; Ho[nk + s] = 0; Ho[2 * nk + s] = 0; }
@@ -132,7 +158,12 @@ static ffi::Error HookePairs(ffi::Buffer<T> pos, ffi::Buffer<T> vel, ffi::Buffer
       }
       const F vn = vx * nx + vy * ny + vz * nz;
       const F cn = F(2) * zeta * std::sqrt(meff * kn);
-      const F fn = kn * delta + cn * (-vn);
+      // dashpot weight (contacts.contact_force): separating, 1; approaching,
+      // clip(delta / (|v_n| dt), 0, 1)
+      const F travel = -vn * dt;
+      F w = travel > F(0) ? delta / travel : F(1);
+      if (w > F(1)) w = F(1);
+      const F fn = kn * delta + w * cn * (-vn);
       F px = fn * nx, py = fn * ny, pz = fn * nz;  // force on i from this pair
       if (fr) {
         const F vtx = vx - vn * nx, vty = vy - vn * ny, vtz = vz - vn * nz;
