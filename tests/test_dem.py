@@ -450,6 +450,83 @@ def test_gradient_through_a_collision_rollout():
     assert 1.6 < err_v[0, 1] / err_v[1, 1] < 2.5 and err_v[1, 1] < 0.12, err_v
 
 
+def test_friction_gradients_through_an_oblique_collision():
+    """jax.grad through an oblique Hooke collision with Coulomb friction (float64).
+
+    Edge mu = 0: the contact slides throughout, so the tangential impulse on each sphere
+    is mu times the integral of |F_n| over the contact, and d(v_t,rel')/d mu =
+    (2/m) int |F_n| dt. For the linear spring-dashpot that integral includes the
+    tensile end of the contact (F_n = k delta + c d(delta)/dt < 0 before delta returns to
+    zero), computed here independently from the damped-oscillator solution: 0.3201 at
+    e = 0.5, against 0.3 = (1 + e) v_rel without the tensile part. The gradient reaches it
+    at first order in dt (a tiny tangential speed keeps the normal fixed).
+
+    At mu = 0.06 (sticking and sliding), d v_t'/d e equals the secant slope over
+    e +- 0.005 at t_c/100 and t_c/200, and d v_t'/d mu equals central differences. With the
+    tangential spring cut when the surfaces part, the friction force jumped from
+    mu |c d(delta)/dt| to zero at a time that moves with e: the forward had jumps in e
+    (secant slopes off by up to 94 %) and the gradient sat about 15 % high.
+    """
+    from jax import lax
+
+    radius, k = 1e-3, 1e4
+    parts = dem.make_particles(jnp.array([radius, radius]), 2500.0)
+    m = float(parts.mass[0])
+    meff = m / 2
+    disp, shift = dem.make_space(jnp.asarray(BOX))
+    nfn = dem.make_neighbor_fn(disp, BOX, 2.0 * radius, 0.4 * radius)
+    c = 0.05
+    pos = jnp.array([[c - 1.02 * radius, c, c], [c + 1.02 * radius, c, c]])
+    nbrs = nfn.allocate(pos)
+    tc = dem.contact_time(dem.ContactLaw("hooke", stiffness=k, restitution=0.5), 0.5e-3, meff)
+
+    # independent: int |F_n| dt over the contact of the damped oscillator, v_rel = 0.2
+    e0, vrel = 0.5, 0.2
+    zeta = -np.log(e0) / np.sqrt(np.pi**2 + np.log(e0) ** 2)
+    w0 = np.sqrt(k / meff)
+    wd = w0 * np.sqrt(1 - zeta**2)
+    t = np.linspace(0.0, np.pi / wd, 400001)
+    env = vrel * np.exp(-zeta * w0 * t)
+    fn = k * env / wd * np.sin(wd * t) + 2 * zeta * np.sqrt(meff * k) * env * (
+        np.cos(wd * t) - zeta * w0 / wd * np.sin(wd * t))
+    expected = 2 * np.trapezoid(np.abs(fn), t) / m
+    assert expected == pytest.approx(0.3201, abs=1e-4)  # > (1 + e) v_rel = 0.3
+
+    def make(div, vt0):
+        dt = tc / div
+        n = int(3 * tc / dt) + int(0.05e-3 / 0.1 / dt) + 20
+
+        def vt(e, mu):
+            ff = dem.ForceField(contact=dem.ContactLaw("hooke", stiffness=k, restitution=e, friction=mu))
+            st = dem.init_state(pos, nbrs, 0, velocity=jnp.array([[0.1, vt0, 0], [-0.1, -vt0, 0.0]]))
+            init, step = dem.velocity_verlet(ff, BOX, shift, parts, dt)
+            st = lax.fori_loop(0, n, lambda i, s: step(s), init(st))
+            return st.velocity[1, 1] - st.velocity[0, 1]
+
+        return vt
+
+    errs = []
+    for div in (100, 200):
+        g_mu = jax.jit(jax.grad(make(div, 0.005), argnums=1))
+        errs.append(float(g_mu(e0, 0.0)) - expected)
+    assert abs(errs[0]) < 0.006 * expected and 1.4 < errs[0] / errs[1] < 2.6, errs
+
+    es = jnp.linspace(0.45, 0.55, 5)
+    for div in (100, 200):
+        vt = make(div, 0.05)
+        f = jax.jit(jax.vmap(vt, (0, None)))
+        g = jax.jit(jax.vmap(jax.grad(vt, argnums=(0, 1)), (0, None)))
+        ge, gm = (np.asarray(x) for x in g(es, 0.06))
+        assert np.all(np.isfinite(ge)) and np.all(np.isfinite(gm))
+        H = 0.005
+        secant = (np.asarray(f(es + H, 0.06)) - np.asarray(f(es - H, 0.06))) / (2 * H)
+        np.testing.assert_allclose(ge, secant, rtol=0.03)
+        h = 1e-7
+        f_mu = jax.jit(jax.vmap(vt, (None, 0)))
+        fd_mu = np.diff(np.asarray(f_mu(0.5, jnp.array([0.06 - h, 0.06 + h]))))[0] / (2 * h)
+        assert float(gm[2]) == pytest.approx(fd_mu, rel=1e-4)
+
+
 def test_barrier_plane_holds_particles_by_contact_only():
     """A barrier (particle-tight, fluid-permeable plane, e.g. a flow inlet) stops a
     particle that the fluid drives into it at the overlap where the Hooke spring balances

@@ -37,18 +37,21 @@ from __future__ import annotations
 
 from typing import NamedTuple
 
+import jax
 import jax.numpy as jnp
+import numpy as np
 
 from ..interactions import contact as ck
 
-__all__ = ["ContactLaw", "contact_force", "LAWS", "pair_stiffness"]
+__all__ = ["ContactLaw", "contact_force", "LAWS", "pair_stiffness", "friction_on"]
 
 LAWS = ("hooke", "hertz", "jkr")
 
 
 class ContactLaw(NamedTuple):
-    """Parameters of a contact law (SI). ``law`` and ``friction_on`` are static in
-    practice (they select code paths); the floats are differentiable.
+    """Parameters of a contact law (SI). ``law`` is static (it selects the code path);
+    the floats are differentiable, the friction coefficient too (a traced one takes the
+    frictional path, :func:`friction_on`).
 
     stiffness: k_n of the Hooke law (N/m); modulus: E* (Pa) for Hertz and JKR;
     restitution: normal restitution coefficient e in (0, 1];
@@ -66,6 +69,16 @@ class ContactLaw(NamedTuple):
     friction: float = 0.0
     tangential_ratio: float = 2.0 / 7.0
     tangential_damping: float = 0.0
+
+
+def friction_on(law: ContactLaw) -> bool:
+    """Whether the tangential force (and rotation) is computed: a concrete friction
+    coefficient > 0, or a traced one (differentiated, vmapped), whose code path is then
+    always the frictional one (mu = 0 on that path gives a zero tangential force)."""
+    f = law.friction
+    if isinstance(f, jax.core.Tracer):
+        return True
+    return bool(np.asarray(f) > 0)
 
 
 def _safe_sqrt(x):
@@ -146,7 +159,9 @@ def contact_force(law: ContactLaw, n, delta, v_c, radius_i, radius_eff, mass_eff
     the JKR contact state; dt: time step (s).
 
     Returns (force, torque, new_history, new_touching); force and torque are vectors
-    (torque None when friction is off).
+    (torque None when friction is off); new_touching is the contact state (JKR) or, for
+    Hooke, whether the pair is engaged (overlapping, or separated by less than one
+    step of travel, where the partial dashpot and the spring still act).
     """
     vn = dot(v_c, n)
     delta_dot = -vn  # > 0 while approaching
@@ -186,18 +201,23 @@ def contact_force(law: ContactLaw, n, delta, v_c, radius_i, radius_eff, mass_eff
         # (tests/test_dem.py::test_gradient_through_a_collision_rollout). The elastic
         # part k delta is continuous at delta = 0 and is not weighted; the Hertz
         # dashpot vanishes as delta^(1/4) and needs none. A separating pair feels the
-        # partial dashpot for up to one step after ``on`` goes false.
+        # partial dashpot for up to one step after ``on`` goes false, and its
+        # tangential spring runs on through that step (``engaged``): the Coulomb limit
+        # mu |F_n| then falls to zero with w, so the friction force, which jumped from
+        # mu |c_n d(delta)/dt| to zero when the contact opened, is continuous too.
         travel = jnp.abs(delta_dot) * dt
         moving = travel > 0
         frac = delta / jnp.where(moving, travel, 1.0) + jnp.where(delta_dot < 0, 1.0, 0.0)
         w = jnp.where(moving, jnp.clip(frac, 0.0, 1.0), jnp.where(on, 1.0, 0.0))
         f_n = jnp.where(on, f_el, 0.0) + w * c_n * delta_dot
+        engaged = on | (w > 0)
     else:
         f_n = jnp.where(on, f_el + c_n * delta_dot, 0.0)
+        engaged = on
     force = scale(f_n, n)
     torque = None
     new_hist = history
-    if law.friction > 0:
+    if friction_on(law):
         v_t = sub(v_c, scale(vn, n))
         # rotate the stored spring into the current tangent plane, keeping its length
         # (as LAMMPS gran/*/history does), so a rigidly rotating pair feels no friction
@@ -215,9 +235,9 @@ def contact_force(law: ContactLaw, n, delta, v_c, radius_i, radius_eff, mass_eff
         # Coulomb limit on |F_n| (an adhesive JKR contact is limited by |F_n| as well)
         xi_new, f_t = tangential_spring3(xi_t, v_t, dt, k_t, c_t, law.friction, f_n)
         zero = jnp.zeros_like(delta)
-        new_hist = where(on, xi_new, (zero, zero, zero))
-        f_t = where(on, f_t, (zero, zero, zero))
+        new_hist = where(engaged, xi_new, (zero, zero, zero))
+        f_t = where(engaged, f_t, (zero, zero, zero))
         force = add(force, f_t)
         # contact point at -R_i n from i's centre
         torque = cross(scale(-radius_i, n), f_t)
-    return force, torque, new_hist, on
+    return force, torque, new_hist, engaged

@@ -440,7 +440,7 @@ def make_force_fn(field_: ForceField, box, particles: Particles):
         meff = ck.effective_mass(mass_[:, None], mass_[j])
         V = [vel[:, c] for c in range(3)]
         v_c = tuple(V[c][:, None] - V[c][j] for c in range(3))
-        if law.friction > 0:
+        if cv.friction_on(law):
             W = [omg[:, c] for c in range(3)]
             w_sum = tuple(ri * W[c][:, None] + rj * W[c][j] for c in range(3))
             v_c = cv.sub(v_c, cv.cross(w_sum, nrm))
@@ -470,13 +470,15 @@ def make_force_fn(field_: ForceField, box, particles: Particles):
                 law.tangential_damping, dt, *[0.0 if b is None else b for b in lengths])])
 
             def reference(p, v, w, ix, h, tch, r, m, a, fx, prm):  # the same function in JAX
-                lw = law._replace(stiffness=prm[0], restitution=prm[1], tangential_ratio=prm[3],
-                                  tangential_damping=prm[4])
+                # friction from prm too (its tangent), on the native kernel's code path
+                lw = law._replace(stiffness=prm[0], restitution=prm[1],
+                                  friction=prm[2] if cv.friction_on(law) else law.friction,
+                                  tangential_ratio=prm[3], tangential_damping=prm[4])
                 return pair_block(lw, p, v, w, h, r, m, ix, tch, a, fx, prm[5])
 
             force, torque, hist, touch = native.hooke_pairs(
                 reference, pos, vel, omg, st.idx, st.history, st.touching, radius, mass, act, st.fixed, params,
-                int(law.friction > 0))
+                int(cv.friction_on(law)))
         else:
             force, torque, hist, touch = pair_block(law, pos, vel, omg, st.history, radius, mass, st.idx,
                                                     st.touching, act, st.fixed, dt)
@@ -489,7 +491,7 @@ def make_force_fn(field_: ForceField, box, particles: Particles):
             rw = radius[:, None]
             wdelta = rw - s
             wv = tuple(V[c][:, None] + 0.0 * s for c in range(3))
-            if wlaw.friction > 0:
+            if cv.friction_on(wlaw):
                 wv = cv.sub(wv, cv.cross(tuple(rw * omg[:, c][:, None] for c in range(3)), wn))
             wf, wtq, wh, wtouch = cv.contact_force(
                 wlaw, wn, wdelta, wv, rw, rw, mass[:, None],

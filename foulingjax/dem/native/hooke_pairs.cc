@@ -94,39 +94,25 @@ static ffi::Error HookePairs(ffi::Buffer<T> pos, ffi::Buffer<T> vel, ffi::Buffer
         rj = R[jj];
         const F rs = ri + rj;
         contact = d2 < rs * rs;  // overlap delta = R_i + R_j - d > 0
+        if (!contact) {
+          // engaged after separation (contacts.contact_force): a separating pair within
+          // one step of travel of contact, w = 1 + delta / (v_n dt) > 0, keeps its
+          // partial dashpot and its spring; w > 0 needs v_n > 0 and d - rs < v_n dt,
+          // hence d^2 - rs^2 < 2 (dr . dv) dt, a cheap necessary test before the sqrt
+          const F rv = dx * (V[3 * i] - V[3 * jj]) + dy * (V[3 * i + 1] - V[3 * jj + 1]) +
+                       dz * (V[3 * i + 2] - V[3 * jj + 2]);
+          if (rv > F(0) && d2 - rs * rs < F(2) * rv * dt) {
+            const F dd = std::sqrt(d2);
+            contact = F(1) + (rs - dd) / (rv / dd * dt) > F(0);
+          }
+        }
       }
       // hist_out and touch_out alias hist and touch_in (input_output_aliases): they
       // already hold the old values, so a slot is written only where it changes. A
       // slot that was not touching holds a zero spring (the JAX kernel zeroes it and
       // remap_history carries spring and flag together), so most slots cost two reads.
       const bool was = Ci[s];
-      if (!contact) {  // no spring force; the spring is reset (friction) or carried (none)
-        // the partial dashpot of a separating pair within one step of travel of
-        // contact, w c_n d(delta)/dt with w = clip(1 + delta / (|v_n| dt), 0, 1) (see
-        // contacts.contact_force); w > 0 needs v_n > 0 and d - rs < v_n dt, hence
-        // d^2 - rs^2 < 2 (dr . dv) dt, a cheap necessary test before the square root
-        if (valid) {
-          const F rs = ri + rj;
-          const F ux = V[3 * i] - V[3 * jj], uy = V[3 * i + 1] - V[3 * jj + 1],
-                  uz = V[3 * i + 2] - V[3 * jj + 2];
-          const F rv = dx * ux + dy * uy + dz * uz;
-          if (rv > F(0) && d2 - rs * rs < F(2) * rv * dt) {
-            const F d = std::sqrt(d2);
-            const F vn = rv / d;
-            const F travel = vn * dt;
-            const F w = F(1) + (rs - d) / travel;
-            if (w > F(0)) {
-              const F meff = F(1) / (F(1) / mi + F(1) / M[jj]);
-              const F fn = w * F(2) * zeta * std::sqrt(meff * kn) * (-vn);
-              const F inv_d = F(1) / d;
-              const F px = fn * dx * inv_d, py = fn * dy * inv_d, pz = fn * dz * inv_d;
-              fx += px; fy += py; fz += pz;
-              if (jj < n && mirror(jj, i) >= 0) {
-                Fo[3 * jj] -= px; Fo[3 * jj + 1] -= py; Fo[3 * jj + 2] -= pz;
-              }
-            }
-          }
-        }
+      if (!contact) {  // not engaged: no force; the spring is reset (friction) or carried (none)
         if (was) {
           Co[s] = false;
           if (fr) { Ho[s] = 0; Ho[nk + s] = 0; Ho[2 * nk + s] = 0; }
@@ -158,12 +144,13 @@ static ffi::Error HookePairs(ffi::Buffer<T> pos, ffi::Buffer<T> vel, ffi::Buffer
       }
       const F vn = vx * nx + vy * ny + vz * nz;
       const F cn = F(2) * zeta * std::sqrt(meff * kn);
-      // dashpot weight (contacts.contact_force): separating, 1; approaching,
-      // clip(delta / (|v_n| dt), 0, 1)
-      const F travel = -vn * dt;
-      F w = travel > F(0) ? delta / travel : F(1);
+      // dashpot weight (contacts.contact_force): the fraction of the last step in
+      // contact, clip(delta / (|v_n| dt) + [separating], 0, 1)
+      const F travel = std::fabs(vn) * dt;
+      F w = travel > F(0) ? delta / travel + (vn > F(0) ? F(1) : F(0)) : F(delta > F(0));
       if (w > F(1)) w = F(1);
-      const F fn = kn * delta + w * cn * (-vn);
+      if (w < F(0)) w = F(0);
+      const F fn = (delta > F(0) ? kn * delta : F(0)) + w * cn * (-vn);
       F px = fn * nx, py = fn * ny, pz = fn * nz;  // force on i from this pair
       if (fr) {
         const F vtx = vx - vn * nx, vty = vy - vn * ny, vtz = vz - vn * nz;
