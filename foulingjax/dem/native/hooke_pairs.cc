@@ -68,6 +68,15 @@ static ffi::Error HookePairs(ffi::Buffer<T> pos, ffi::Buffer<T> vel, ffi::Buffer
   // in contact or just separated. The engine's lists are symmetric by construction
   // (same distance test both ways); a list truncated by overflow is rebuilt anyway.
   for (int64_t q = 0; q < 3 * n; ++q) { Fo[q] = 0; To[q] = 0; }
+  // reach of the separating-pair window: gap < v_n dt <= (|v_i| + |v_j|) dt <= 2 vmax dt,
+  // so pairs farther apart are rejected on d^2 alone, before the partner's velocity is
+  // loaded (that load, for every listed pair, cost ~20 % of a step at 10^4 spheres)
+  F vmax2 = 0;
+  for (int64_t q = 0; q < n; ++q) {
+    const F v2 = V[3 * q] * V[3 * q] + V[3 * q + 1] * V[3 * q + 1] + V[3 * q + 2] * V[3 * q + 2];
+    if (v2 > vmax2) vmax2 = v2;
+  }
+  const F reach = F(2) * std::sqrt(vmax2) * dt;
   auto mirror = [&](int64_t j, int64_t i) -> int64_t {
     for (int64_t k2 = 0; k2 < K; ++k2)
       if (I[j * K + k2] == i) return j * K + k2;
@@ -94,7 +103,7 @@ static ffi::Error HookePairs(ffi::Buffer<T> pos, ffi::Buffer<T> vel, ffi::Buffer
         rj = R[jj];
         const F rs = ri + rj;
         contact = d2 < rs * rs;  // overlap delta = R_i + R_j - d > 0
-        if (!contact) {
+        if (!contact && d2 < (rs + reach) * (rs + reach)) {
           // engaged after separation (contacts.contact_force): a separating pair within
           // one step of travel of contact, w = 1 + delta / (v_n dt) > 0, keeps its
           // partial dashpot and its spring; w > 0 needs v_n > 0 and d - rs < v_n dt,
