@@ -27,15 +27,16 @@ three seeds at dt = 0.01 with 37 % of steps capped, 31-35 at 0.005, 16 at 0.0025
 1 % capped; 60 F_h: 36 at both 0.01 and 0.005, yet 10 when resolved). So the step adapts (``adaptive_dt``, :class:`CapController`): a coupling
 block in which more than ``cap_tolerance`` (0.2 %) of the free particle-steps were capped
 is rerun at half the step, and the step grows back after 20 calm blocks. At 30 F_h it
-settles at dt/8-dt/16, 60 F_h at dt/16 (capped share 7e-6; 30 F_h: 12 / 17 / 18 attached by V_inj = 1 / 2 / 3,
-against 13 / 16 / 19 at a fixed 0.0025; 412 s to V_inj = 3 in float32 here); adhesive
-runs keep dt = 0.01 (no capped step). ``--fixed-dt`` keeps dt fixed and the command warns
-when more than 1 % of the steps were capped (``capped_fraction``). What it does not
-reproduce: the repulsion does not delay the *first* capture (the slab's front, driven
-ahead of the fluid, reaches the obstacle faces at V_inj ~ 0.3), and the seed's capture
-at 30 F_h after a critical volume (its "interaction-pushing" of accumulated particles
-through the barrier) does not come: the mean-field Darcy drag on a held cluster is too
-weak to push it through. The denser 30 F_h deposits of step-limited runs are an artefact of the cap.
+settles at dt/8-dt/16, 60 F_h at dt/16 (capped share < 1e-5; 30 F_h, seed 0: 11 / 18 / 19
+attached by V_inj = 1 / 2 / 3, against 13 / 16 / 19 at a fixed 0.0025; ~400 s to V_inj = 3
+in float32 here); adhesive runs keep dt = 0.01 (no capped step). ``--fixed-dt`` keeps dt
+fixed and the command warns when more than 1 % of the steps were capped
+(``capped_fraction``). Over three draws (README, pore clogging), capture at 10 and 30 F_h
+stays suppressed up to V_inj ~ 2; in two of six draws, a plug then forms late, as in the
+seed's capture above a critical volume, but whether it does depends on the draw. What it
+does not reproduce: the repulsion does not delay the *first* capture (the slab's front,
+driven ahead of the fluid, reaches the obstacle faces at V_inj ~ 0.3). The denser 30 F_h
+deposits of step-limited runs are an artefact of the cap.
 
 Units: lengths in particle radii a, velocities in the reference inlet velocity U_ref,
 viscosity 1, so time is in a/U_ref and forces in mu a U_ref. Force scale F_h: the
