@@ -1,6 +1,20 @@
-"""Strict test configuration (diffrax style): float64, no implicit rank promotion."""
+"""Strict test configuration (diffrax style): float64, no implicit rank promotion.
 
-import jax
+A persistent JAX compilation cache under .pytest_cache/ is shared by the two xdist
+workers and by the processes they start (CLI runs, notebook kernels, which inherit the
+environment), so a computation compiled in one of them is loaded, not recompiled, in the
+others. It starts empty in a clean checkout; the cache key covers the program, the
+options, the jax/jaxlib versions and the backend, so a hit is the same executable.
+"""
+
+import os
+from pathlib import Path
+
+os.environ.setdefault("JAX_COMPILATION_CACHE_DIR",
+                      str(Path(__file__).resolve().parents[1] / ".pytest_cache" / "jax-compilation-cache"))
+os.environ.setdefault("JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS", "0.2")
+
+import jax  # noqa: E402
 import pytest
 
 jax.config.update("jax_enable_x64", True)

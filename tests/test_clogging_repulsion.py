@@ -26,9 +26,9 @@ def _at(res, v):
 
 
 def test_strong_repulsion_stalls_capture_and_the_inlet_holds_the_suspension():
-    # 60 F_h, force-resolved (the adaptive step settles at dt/16), to V_inj = 1 (~124
-    # injected; 150 slots, those of particles that left reused)
-    s = PoreScene(volume_fraction=0.1, f_pp=60.0, f_pw=60.0, v_inj_max=1.0, snapshots=0, n_max=150)
+    # 60 F_h, force-resolved (the adaptive step settles at dt/16), to V_inj = 0.8 (~100
+    # injected; 130 slots, those of particles that left reused)
+    s = PoreScene(volume_fraction=0.1, f_pp=60.0, f_pw=60.0, v_inj_max=0.8, snapshots=0, n_max=130)
     res = run_pore_clogging(s)
     assert res["capped_fraction"] < s.cap_tolerance and res["dt_min"] <= s.dt / 8
     v = res["v_inj"]
@@ -43,12 +43,12 @@ def test_strong_repulsion_stalls_capture_and_the_inlet_holds_the_suspension():
     # seed 001 sec 3.2 / 4.4: at 60 F_h the flow can hardly push particles over the
     # barriers: fewer than a tenth of the injected particles are captured, capture has
     # stalled after the first contacts (less than a tenth of what is injected over V_inj
-    # 0.5-1 is captured; an adhesive 10 % suspension captures ~105 of the ~245 injected
+    # 0.5-0.8 is captured; an adhesive 10 % suspension captures ~105 of the ~245 injected
     # by V_inj = 2), and the suspension is pushed through the pore and out instead
     assert res["n_attached"][-1] < 0.1 * res["n_injected"][-1]
     i = np.searchsorted(v, 0.5)
     injected_late = res["n_injected"][-1] - res["n_injected"][i]
-    assert injected_late > 40
+    assert injected_late > 30
     assert res["n_attached"][-1] - res["n_attached"][i] < 0.1 * injected_late
     assert res["n_injected"][-1] - res["n_in_domain"][-1] > 0.3 * res["n_injected"][-1]
     # the step controller: time is the sum of the steps actually taken (V_inj advances

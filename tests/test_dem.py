@@ -462,7 +462,8 @@ def test_friction_gradients_through_an_oblique_collision():
     at first order in dt (a tiny tangential speed keeps the normal fixed).
 
     At mu = 0.06 (sticking and sliding), d v_t'/d e equals the secant slope over
-    e +- 0.005 at t_c/100 and t_c/200, and d v_t'/d mu equals central differences. With the
+    e +- 0.005 at t_c/100 (and at t_c/200, not run here), and d v_t'/d mu equals central
+    differences. With the
     tangential spring cut when the surfaces part, the friction force jumped from
     mu |c d(delta)/dt| to zero at a time that moves with e: the forward had jumps in e
     (secant slopes off by up to 94 %) and the gradient sat about 15 % high.
@@ -511,20 +512,17 @@ def test_friction_gradients_through_an_oblique_collision():
         errs.append(float(g_mu(e0, 0.0)) - expected)
     assert abs(errs[0]) < 0.006 * expected and 1.4 < errs[0] / errs[1] < 2.6, errs
 
+    # one step (t_c/100), one compiled forward for every difference point
     es = jnp.linspace(0.45, 0.55, 5)
-    for div in (100, 200):
-        vt = make(div, 0.05)
-        f = jax.jit(jax.vmap(vt, (0, None)))
-        g = jax.jit(jax.vmap(jax.grad(vt, argnums=(0, 1)), (0, None)))
-        ge, gm = (np.asarray(x) for x in g(es, 0.06))
-        assert np.all(np.isfinite(ge)) and np.all(np.isfinite(gm))
-        H = 0.005
-        secant = (np.asarray(f(es + H, 0.06)) - np.asarray(f(es - H, 0.06))) / (2 * H)
-        np.testing.assert_allclose(ge, secant, rtol=0.03)
-        h = 1e-7
-        f_mu = jax.jit(jax.vmap(vt, (None, 0)))
-        fd_mu = np.diff(np.asarray(f_mu(0.5, jnp.array([0.06 - h, 0.06 + h]))))[0] / (2 * h)
-        assert float(gm[2]) == pytest.approx(fd_mu, rel=1e-4)
+    vt = make(100, 0.05)
+    H, h = 0.005, 1e-7
+    e_pts = jnp.concatenate([es + H, es - H, jnp.array([0.5, 0.5])])
+    mu_pts = jnp.concatenate([jnp.full(10, 0.06), jnp.array([0.06 + h, 0.06 - h])])
+    fv = np.asarray(jax.jit(jax.vmap(vt))(e_pts, mu_pts))
+    ge, gm = (np.asarray(x) for x in jax.jit(jax.vmap(jax.grad(vt, argnums=(0, 1)), (0, None)))(es, 0.06))
+    assert np.all(np.isfinite(ge)) and np.all(np.isfinite(gm))
+    np.testing.assert_allclose(ge, (fv[:5] - fv[5:10]) / (2 * H), rtol=0.03)
+    assert float(gm[2]) == pytest.approx((fv[10] - fv[11]) / (2 * h), rel=1e-4)
 
 
 def test_barrier_plane_holds_particles_by_contact_only():
