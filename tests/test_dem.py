@@ -194,6 +194,31 @@ def test_neighbor_overflow_is_reallocated_and_no_pair_is_lost():
     np.testing.assert_allclose(f_list, f_full, rtol=1e-10, atol=1e-12)
 
 
+def test_expected_neighbors_ball_and_slab_and_min_capacity():
+    # full ball: phi (r/a)^3 - 1; ball of radius r cut to a slab |z| <= h:
+    # V = pi (2 h r^2 - 2 h^3 / 3)
+    assert abs(dem.expected_neighbors(0.3, 4.0, 1.0) - (0.3 * 64 - 1)) <= 1
+    h = 2.0
+    v_slab = np.pi * (2 * h * 16 - 2 * h**3 / 3)
+    want = 0.3 * v_slab / (4 / 3 * np.pi) - 1
+    got = dem.expected_neighbors(0.3, 4.0, 1.0, (None, None, 2 * h))
+    assert abs(got - want) <= 1 and got < 0.3 * 64 - 2
+    assert abs(dem.expected_neighbors(0.3, 4.0, 1.0, capacity_multiplier=2.0) - 2 * (0.3 * 64 - 1)) <= 1
+    # a list allocated on a dilute state with a minimum capacity has it (at most N) and
+    # lists the same pairs as the default allocation
+    rng = np.random.default_rng(3)
+    n, box = 60, np.array([20.0, 20.0, 20.0])
+    pos = jnp.asarray(rng.uniform(0, 20.0, (n, 3)))
+    disp, _ = dem.make_space(jnp.asarray(box))
+    for builder in ("dense", "sorted", "jax-md"):
+        nfn = dem.make_neighbor_fn(disp, box, 1.0, 0.5, capacity_multiplier=1.0, builder=builder)
+        small, big = nfn.allocate(pos), nfn.allocate(pos, min_capacity=17)
+        assert big.idx.shape[1] >= 17 > small.idx.shape[1]
+        assert nfn.allocate(pos, min_capacity=10 * n).idx.shape[1] <= n + 1 + small.idx.shape[1]
+        pairs = [{(i, int(j)) for i in range(n) for j in np.asarray(nb.idx)[i] if j < n} for nb in (small, big)]
+        assert pairs[0] == pairs[1] and len(pairs[0]) > 0
+
+
 def test_remap_history_follows_the_neighbour_id():
     # 4 particles; id 4 is jax-md's padding
     old_idx = jnp.array([[1, 2, 4], [0, 3, 4], [4, 4, 4], [1, 4, 4]])

@@ -53,7 +53,7 @@ from . import native
 from .contacts import ContactLaw, pair_stiffness
 from .walls import wall_distances
 
-__all__ = ["Particles", "DEMState", "ForceField", "Drag", "make_particles", "make_space",
+__all__ = ["expected_neighbors", "Particles", "DEMState", "ForceField", "Drag", "make_particles", "make_space",
            "make_neighbor_fn", "init_state", "make_force_fn", "velocity_verlet",
            "overdamped", "simulate", "remap_history", "check_timestep", "kinetic_energy",
            "contact_time", "StabilityError", "NeighborOverflowError", "stick", "make_runner", "run_checked",
@@ -288,11 +288,23 @@ class NeighborFns:
         rc = self.cutoff + self.skin
         return tuple(int(np.floor(float(b) / rc)) for b in self.box)
 
-    def allocate(self, position, extra_capacity=0):
+    def allocate(self, position, extra_capacity=0, min_capacity=0):
+        """A list for ``position`` with the jax-md capacity rule, int(largest count x
+        capacity_multiplier + extra_capacity), and at least ``min_capacity`` (at most N)
+        slots per particle. ``min_capacity`` sizes a list for the state a run will reach
+        (:func:`expected_neighbors`): a scene that fills an empty domain would
+        otherwise overflow and reallocate several times, and each new capacity is a new
+        shape that recompiles the runner (~4 s each on this CPU)."""
         if self.builder == "jax-md":
             # jax-md's cell list relies on NumPy rank promotion internally
             with jax.numpy_rank_promotion("allow"):
-                return self.neighbor_fn.allocate(position, extra_capacity=extra_capacity)
+                nb = self.neighbor_fn.allocate(position, extra_capacity=extra_capacity)
+            k_min = min(int(min_capacity), int(position.shape[0]))
+            if nb.idx.shape[1] >= k_min:
+                return nb
+            with jax.numpy_rank_promotion("allow"):
+                return self.neighbor_fn.allocate(position, extra_capacity=extra_capacity + k_min
+                                                 - nb.idx.shape[1])
         # "sorted" / "native" / "dense": allocated here, not by jax-md's allocate, whose candidate
         # ids are int64 under jax_enable_x64 and are scattered into its int32 list (jax
         # warns "scatter inputs have incompatible types", an error in future releases).
@@ -310,7 +322,8 @@ class NeighborFns:
             # cell_list_capacity field (so a reallocation with a larger one retraces)
             cap_c = int(1.3 * occ) + 1 + extra_capacity
         _, _, most = self._build(position, 1, cap_c, jit=True)
-        k = max(1, int(int(most) * self.capacity_multiplier + extra_capacity))
+        k = max(1, int(int(most) * self.capacity_multiplier + extra_capacity),
+                min(int(min_capacity), int(position.shape[0])))
         idx, over, _ = self._build(position, k, cap_c, jit=True)
         err = partition.PartitionError(jnp.zeros((), jnp.uint8)).update(
             partition.PartitionErrorCode.NEIGHBOR_LIST_OVERFLOW, over)
@@ -337,6 +350,25 @@ class NeighborFns:
         idx, over, _ = self._build(position, nbrs.idx.shape[1], nbrs.cell_list_capacity)
         err = nbrs.error.update(partition.PartitionErrorCode.NEIGHBOR_LIST_OVERFLOW, over)
         return dataclasses.replace(nbrs, idx=idx, reference_position=position, error=err)
+
+
+def expected_neighbors(volume_fraction, reach, radius, extent=(None, None, None), capacity_multiplier=1.0):
+    """Number of sphere centres (spheres of ``radius``) within ``reach`` of a centre in
+    a uniform packing at solid fraction ``volume_fraction``, times
+    ``capacity_multiplier``: phi V / (4/3 pi a^3) - 1, V the ball of radius ``reach``
+    cut to the minimum-image cell |dr_c| <= extent_c / 2 along each axis with an extent
+    (a periodic slab thinner than the ball holds fewer neighbours). For
+    ``NeighborFns.allocate(min_capacity=...)``: the capacity a run will need, so that
+    its list need not grow (and the runner recompile) step by step."""
+    r = float(reach)
+    half = [r if e is None else min(r, 0.5 * float(e)) for e in extent]
+    # ball-box intersection on a midpoint grid (exact enough for a capacity)
+    m = 48
+    g = [(np.arange(m) + 0.5) / m * 2 * h - h for h in half]
+    X, Y, Z = np.meshgrid(*g, indexing="ij")
+    V = float(np.mean(X**2 + Y**2 + Z**2 <= r * r)) * 8 * half[0] * half[1] * half[2]
+    n = float(volume_fraction) * V / (4.0 / 3.0 * np.pi * float(radius) ** 3) - 1.0
+    return int(np.ceil(max(n, 0.0) * float(capacity_multiplier)))
 
 
 def make_neighbor_fn(displacement_fn, box, cutoff, skin, capacity_multiplier=1.25, builder="auto"):

@@ -362,7 +362,16 @@ def run_pore_clogging(s: PoreScene, progress=None):
     disp, shift = dem.make_space(jnp.asarray(box))
     nfn = dem.make_neighbor_fn(disp, box, cutoff, skin, capacity_multiplier=2.0)
     pos0 = jnp.asarray(park)
-    nbrs = nfn.allocate(pos0)
+    # sized for what the run reaches, so that the list does not grow (and the runner
+    # recompile, ~4 s a time) as the empty domain fills: the inlet suspension at phi_0
+    # over the whole reach of the list, and a deposit (solid fraction ~0.35, dendrites
+    # and plugs) within contact range plus the skin; a denser state still overflows and
+    # reallocates (run_checked). Measured: 1 -> 8 -> 22 -> 50 slots (4 compiles) at 20 %
+    # adhesive without it
+    ext = (s.length, s.width, s.depth)
+    k_run = max(dem.expected_neighbors(s.volume_fraction, cutoff + skin, a, ext, 2.0),
+                dem.expected_neighbors(0.35, 2 * a + s.vdw_range + skin, a, ext, 2.0)) + 4
+    nbrs = nfn.allocate(pos0, min_capacity=k_run)
     active = jnp.zeros(n, bool)
     fixed = jnp.zeros(n, bool)
     u0, q0 = flow(pos0, fixed, active, jnp.zeros_like(pos0))
