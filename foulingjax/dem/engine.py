@@ -44,7 +44,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 from jax import lax
-from jax_md import partition, space
+from ._jaxmd import partition, space  # without jax_md.__init__ (see _jaxmd)
 
 from ..interactions import contact as ck
 from ..transport.langevin import StabilityError
