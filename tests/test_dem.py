@@ -578,3 +578,20 @@ def test_barrier_plane_holds_particles_by_contact_only():
     assert float(st.position[0, 0]) == pytest.approx(5.0 + R - delta, rel=1e-5)
     st = run(dem.ForceField(contact=law, walls=(plane,), range=20.0, drag=drag))
     assert bool(st.fixed[0]) and float(st.position[0, 0]) < 5.0 + R + 0.02
+
+
+def test_engine_loads_jax_md_partition_and_space_only_and_the_rest_on_access():
+    # foulingjax/dem/_jaxmd.py: jax_md's __init__ (rigid_body's eager compiles, nn's
+    # e3nn/scipy imports) is skipped; other jax_md submodules still load when asked for
+    import subprocess
+    import sys
+
+    code = ("import sys, foulingjax.dem\n"
+            "heavy = [m for m in ('jax_md.rigid_body', 'jax_md.nn', 'jax_md.energy') if m in sys.modules]\n"
+            "assert not heavy, heavy\n"
+            "import jax_md\n"
+            "from jax_md import simulate\n"
+            "assert callable(jax_md.energy.soft_sphere_pair) and callable(simulate.nve)\n"
+            "try:\n    jax_md.no_such_module\nexcept AttributeError:\n    print('ok')\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
+    assert out.returncode == 0 and out.stdout.strip() == "ok", out.stderr
