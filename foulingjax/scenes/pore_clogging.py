@@ -362,15 +362,14 @@ def run_pore_clogging(s: PoreScene, progress=None):
     disp, shift = dem.make_space(jnp.asarray(box))
     nfn = dem.make_neighbor_fn(disp, box, cutoff, skin, capacity_multiplier=2.0)
     pos0 = jnp.asarray(park)
-    # sized for what the run reaches, so that the list does not grow (and the runner
-    # recompile, ~4 s a time) as the empty domain fills: the inlet suspension at phi_0
-    # over the whole reach of the list, and a deposit (solid fraction ~0.35, dendrites
-    # and plugs) within contact range plus the skin; a denser state still overflows and
-    # reallocates (run_checked). Measured: 1 -> 8 -> 22 -> 50 slots (4 compiles) at 20 %
-    # adhesive without it
+    # sized at the start for a deposit (solid fraction ~0.35: dendrites and plugs) within
+    # contact range plus the skin, so that an adhesive run's list does not grow (and the
+    # runner recompile, ~4 s a time) as the empty domain fills (measured at 20 %: 1 -> 8
+    # -> 22 -> 50 slots, 4 compiles, without it). Not for the long-range suspension
+    # (EDL cut-off 12 a): a list sized for it at phi_0 (340 slots) doubled the step cost
+    # of a 30 F_h run against the list grown on overflow (106 slots by V_inj = 1)
     ext = (s.length, s.width, s.depth)
-    k_run = max(dem.expected_neighbors(s.volume_fraction, cutoff + skin, a, ext, 2.0),
-                dem.expected_neighbors(0.35, 2 * a + s.vdw_range + skin, a, ext, 2.0)) + 4
+    k_run = dem.expected_neighbors(0.35, 2 * a + s.vdw_range + skin, a, ext, 2.0) + 4
     nbrs = nfn.allocate(pos0, min_capacity=k_run)
     active = jnp.zeros(n, bool)
     fixed = jnp.zeros(n, bool)
