@@ -214,7 +214,7 @@ def test_expected_neighbors_ball_and_slab_and_min_capacity():
         nfn = dem.make_neighbor_fn(disp, box, 1.0, 0.5, capacity_multiplier=1.0, builder=builder)
         small, big = nfn.allocate(pos), nfn.allocate(pos, min_capacity=17)
         assert big.idx.shape[1] >= 17 > small.idx.shape[1]
-        assert nfn.allocate(pos, min_capacity=10 * n).idx.shape[1] <= n + 1 + small.idx.shape[1]
+        assert nfn.allocate(pos, min_capacity=10 * n).idx.shape[1] <= n  # capped at N
         pairs = [{(i, int(j)) for i in range(n) for j in np.asarray(nb.idx)[i] if j < n} for nb in (small, big)]
         assert pairs[0] == pairs[1] and len(pairs[0]) > 0
 
