@@ -1089,6 +1089,7 @@ def _print_clogging(a, res, scene):
             "coordination_histogram": np.asarray(res["coordination_histogram"]).tolist(),
             "mean_coordination": res["mean_coordination"], "deposit_porosity": res["deposit_porosity"],
             "v_inj_first_capture": res["v_inj_first_capture"], "stop_reason": res["stop_reason"],
+            **({"deposit_regions": res["deposit_regions"]} if "deposit_regions" in res else {}),
             **{k: (np.asarray(res[k]).tolist() if k.startswith("coordination") and res[k] is not None else res[k])
                for k in ("coordination_histogram_at_n", "mean_coordination_at_n", "v_inj_at_n") if k in res},
             **{k: np.asarray(res[k]).tolist()

@@ -9,8 +9,8 @@ import jax
 import numpy as np
 import pytest
 
-from foulingjax.scenes.pore_clogging import (PoreScene, coordination_numbers, deposit_porosity,
-                                             run_pore_clogging, single_particle_passage)
+from foulingjax.scenes.pore_clogging import (PoreScene, coordination_numbers, deposit_porosity, deposit_regions,
+                                             kinematic_first_capture, run_pore_clogging, single_particle_passage)
 
 
 @pytest.fixture(autouse=True)
@@ -79,6 +79,39 @@ def test_deposit_porosity_exact_limits_and_dendrite_against_compact_cluster():
     assert deposit_porosity(one, [False], 1.0, box) != deposit_porosity(one, [False], 1.0, box)  # NaN: no deposit
 
 
+def test_deposit_regions_of_placed_particles():
+    s = PoreScene()
+    x0, w = s.pore_start, s.pore_width
+    yc = 0.5 * s.width
+    pos = np.array([[2.0, 3.0, 5.0],               # upstream
+                    [x0 - 1.0, yc + 0.5 * w + 1.0, 5.0],  # on an obstacle face
+                    [x0 - 1.0, yc - 0.5 * w - 1.0 + s.width, 5.0],  # the other face, wrapped in y
+                    [x0 - 1.0, yc + 2.0, 5.0],     # in the mouth
+                    [x0 + 4.0, yc, 5.0],           # in the pore
+                    [x0 + s.pore_length + 2.0, yc, 5.0],  # downstream
+                    [x0 - 1.0, yc, 5.0]])          # not attached
+    fixed = np.array([True] * 6 + [False])
+    assert deposit_regions(pos, fixed, s) == {"upstream": 1, "faces": 2, "mouth": 1, "in_pore": 1, "downstream": 1}
+
+
+def test_kinematic_first_capture_scales_with_the_transit():
+    """The earliest force-free arrival on a wall, in V_inj = U t / L: independent of U
+    (time and velocity scale together in the Darcy flow), and released a further 2a
+    upstream it comes 2a / L later (the flow is a uniform U far upstream of the pore)."""
+    v3, share = kinematic_first_capture(PoreScene(), x0=3.0)
+    v1, _ = kinematic_first_capture(PoreScene(), x0=1.0)
+    v3u, _ = kinematic_first_capture(PoreScene(velocity=2.0), x0=3.0)
+    assert v3u == pytest.approx(v3, abs=2e-3)
+    assert v1 - v3 == pytest.approx(2.0 / PoreScene().pore_start, rel=0.05)
+    # the fastest wall-bound trajectory beats the plug-flow transit to the obstacle face
+    # (the flow speeds up towards the pore) but not by much; about a quarter of the lines
+    # (those heading for the faces, 2/3 of the width, minus the ones swept into the pore)
+    # end on a wall
+    plug = (PoreScene().pore_start - 1.0 - 3.0) / PoreScene().pore_start
+    assert 0.8 * plug < v3 < 1.2 * plug
+    assert 0.1 < share < 2.0 / 3.0
+
+
 def test_higher_volume_fraction_clogs_sooner_and_adhesive_deposits_are_dendritic():
     base = dict(v_inj_max=1.3, snapshots=0)  # 20 %: 100 attached by V_inj = 1.2
     lo = run_pore_clogging(PoreScene(volume_fraction=0.05, n_max=150, **base))  # 81 injected
@@ -96,7 +129,14 @@ def test_higher_volume_fraction_clogs_sooner_and_adhesive_deposits_are_dendritic
     # before the first particles travel the L = 20.16 a from the inlet
     i = np.searchsorted(lo["v_inj"], 1.2)
     assert lo["n_injected"][i] == pytest.approx(lo["v_inj"][i] * 20.16 / lo["t_injec"], abs=3)
-    assert lo["v_inj_first_capture"] > 0.6
+    # ... and no sooner than a force-free particle from the injection slab can reach a
+    # wall in the empty pore's flow (kinematic bound, an independent calculation)
+    v_kin, _ = kinematic_first_capture(PoreScene())
+    assert lo["v_inj_first_capture"] >= v_kin - 0.05 and hi["v_inj_first_capture"] >= v_kin - 0.05
+    for r in (lo, hi):
+        reg = r["deposit_regions"]
+        assert sum(reg.values()) == r["n_attached"][-1]
+        assert reg["downstream"] == 0  # nothing captured past the pore at these volumes
     for r in (lo, hi):
         assert r["capped_fraction"] < 1e-3  # the adhesive dynamics is force-resolved, not step-limited
         assert np.all(np.diff(r["n_attached"]) >= 0)  # irreversible adhesion

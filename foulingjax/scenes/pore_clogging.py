@@ -96,7 +96,8 @@ import numpy as np
 from .. import dem
 from ..dem import darcy, forces
 
-__all__ = ["PoreScene", "CapController", "run_pore_clogging", "pore_walls", "coordination_numbers", "deposit_porosity"]
+__all__ = ["PoreScene", "CapController", "run_pore_clogging", "pore_walls", "coordination_numbers", "deposit_porosity",
+           "deposit_regions", "empty_pore_flow", "kinematic_first_capture"]
 
 @dataclass(frozen=True)
 class PoreScene:
@@ -206,6 +207,27 @@ def coordination_numbers(pos, fixed, radius, box, gap):
     return ((r - 2 * radius) < gap).sum(1)
 
 
+DEPOSIT_REGIONS = ("upstream", "faces", "mouth", "in_pore", "downstream")
+
+
+def deposit_regions(pos, fixed, s: PoreScene):
+    """Where the attached particles sit, by centre, NumPy: ``in_pore`` (pore_start <= x
+    <= pore_start + pore_length), ``mouth`` (within one pore width upstream of the pore,
+    in front of its opening: |y - W/2| < w/2), ``faces`` (the same slab in front of the
+    obstacles' upstream faces), ``upstream`` (further up) and ``downstream`` (past the
+    pore). Seed 001 describes first captures at the pore corners, then arches across the
+    mouth and a cake growing upstream: these counts show whether a deposit blocks the
+    mouth (where it costs permeability) or grows off the faces. Returns {region: count}."""
+    p = np.asarray(pos, float)[np.asarray(fixed, bool)]
+    x = p[:, 0]
+    dy = np.abs(np.mod(p[:, 1], s.width) - 0.5 * s.width)
+    x0, x1, w = s.pore_start, s.pore_start + s.pore_length, s.pore_width
+    front = (x >= x0 - w) & (x < x0)
+    return {"upstream": int(np.sum(x < x0 - w)), "faces": int(np.sum(front & (dy >= 0.5 * w))),
+            "mouth": int(np.sum(front & (dy < 0.5 * w))), "in_pore": int(np.sum((x >= x0) & (x <= x1))),
+            "downstream": int(np.sum(x > x1))}
+
+
 @partial(jax.jit, static_argnums=0)
 def _outside_wall(wall, pts):
     return wall.distance(pts)[0] > 0
@@ -307,15 +329,8 @@ def run_pore_clogging(s: PoreScene, progress=None):
                      ((ids % per_plane) % nz + 0.5) * s.depth / nz], 1)
 
     # Darcy grid over the physical domain, obstacles as (almost) solid cells
-    gshape = tuple(max(3, int(round(L / s.grid_spacing))) for L in (s.length, s.width, s.depth))
-    grid = darcy.DarcyGrid(gshape, (s.length, s.width, s.depth), axis=0, periodic=(False, True, True))
+    grid, obstacle, k_open = _flow_grid(s)
     walls = pore_walls(s)
-    k_open = 1.0
-    cc = np.stack(np.meshgrid(*[(np.arange(m) + 0.5) * h for m, h in zip(gshape, grid.spacing)],
-                              indexing="ij"), -1)
-    s_wall = np.asarray(walls[0].distance(jnp.asarray(cc.reshape(-1, 3)))[0]).reshape(gshape)
-    obstacle = np.clip(0.5 - s_wall / min(grid.spacing), 0.0, 1.0)  # solid fraction of cut cells
-    obstacle = jnp.asarray(obstacle)
     vol = 4.0 / 3.0 * math.pi * a**3
 
     gam_p = 6.0 * math.pi * 1.0 * a  # Stokes drag coefficient (mu = 1)
@@ -328,17 +343,17 @@ def run_pore_clogging(s: PoreScene, progress=None):
         ``momentum_coupling`` the ``mobile`` particles push on the fluid with the
         reaction of their Stokes drag (:func:`darcy.suspension_flow`)."""
         phi_dep = darcy.solid_fraction_cic(pos, vol * jnp.ones(n), grid, mask=fixed.astype(pos.dtype))
+        Q = s.velocity * S_in
+        inside = (pos[:, 0] >= 0) & (pos[:, 0] <= s.length)
         phi = jnp.clip(obstacle + phi_dep, 0.0, 1.0)
         perm = darcy.cell_permeability(phi, 2 * a, k_open)
         perm = jnp.where(obstacle > 0.99, 1e-8 * k_open, perm)
         eps = jnp.maximum(1.0 - phi, 0.3)
-        Q = s.velocity * S_in
         if not s.momentum_coupling:
             r = darcy.darcy_solve(perm, grid, viscosity=1.0, dp=1.0, tol=1e-8)
             # scale to inlet superficial velocity U; interstitial = superficial / porosity
             u = r.velocity * (Q / r.flow_rate) / eps[..., None]
             return u, r.flow_rate
-        inside = (pos[:, 0] >= 0) & (pos[:, 0] <= s.length)
         m = (mobile & inside).astype(pos.dtype)
         u, cond, _ = darcy.suspension_flow(perm, eps, grid, pos, gam_p * jnp.ones(n), vel, m, Q, tol=1e-8)
         return u, cond
@@ -514,6 +529,7 @@ def run_pore_clogging(s: PoreScene, progress=None):
         "coordination_histogram": hist, "coordination_numbers": coord,
         "mean_coordination": float(coord.mean()) if len(coord) else float("nan"),
         "deposit_porosity": deposit_porosity(pos, fixed_np, a, box, walls),
+        "deposit_regions": deposit_regions(pos, fixed_np, s),
         "v_inj_first_capture": first,
         # the deposit when it first held coordination_at particles (None if it never did)
         "coordination_histogram_at_n": (np.bincount(coord_at, minlength=7)[:7] if coord_at is not None
@@ -620,19 +636,67 @@ def single_particle_passage(s: PoreScene, y0=None, z0=None, x0=6.0, t_max=None):
     return _single(one, jnp.asarray([[x0, y0, z0]]), t_max)
 
 
-def _single(s, pos0, t_max):
-    pair, wall, rng_ = _pair_force_fns(s)
+def _flow_grid(s: PoreScene):
+    """(Darcy grid over the domain, obstacle solid fraction per cell, particle-free
+    permeability k_open = 1 a^2)."""
     walls = pore_walls(s)
-    box = (s.length + 20.0, s.width, s.depth)
     gshape = tuple(max(3, int(round(L / s.grid_spacing))) for L in (s.length, s.width, s.depth))
     grid = darcy.DarcyGrid(gshape, (s.length, s.width, s.depth), axis=0, periodic=(False, True, True))
     cc = np.stack(np.meshgrid(*[(np.arange(m) + 0.5) * h for m, h in zip(gshape, grid.spacing)],
                               indexing="ij"), -1)
     s_wall = np.asarray(walls[0].distance(jnp.asarray(cc.reshape(-1, 3)))[0]).reshape(gshape)
-    obstacle = jnp.asarray(np.clip(0.5 - s_wall / min(grid.spacing), 0.0, 1.0))
-    perm = jnp.where(obstacle > 0.99, 1e-8, darcy.cell_permeability(obstacle, 2.0, 1.0))
+    obstacle = jnp.asarray(np.clip(0.5 - s_wall / min(grid.spacing), 0.0, 1.0))  # solid fraction of cut cells
+    return grid, obstacle, 1.0
+
+
+def empty_pore_flow(s: PoreScene):
+    """(grid, interstitial velocity on it) of the particle-free pore at the inlet velocity
+    U: the Darcy solve of the obstacles alone, as a single particle sees it."""
+    grid, obstacle, k_open = _flow_grid(s)
+    perm = jnp.where(obstacle > 0.99, 1e-8 * k_open, darcy.cell_permeability(obstacle, 2.0, k_open))
     r = darcy.darcy_solve(perm, grid, tol=1e-8)
     u = r.velocity * (s.velocity * s.width * s.depth / r.flow_rate) / jnp.maximum(1.0 - obstacle, 0.3)[..., None]
+    return grid, u
+
+
+def kinematic_first_capture(s: PoreScene, n_lines=400, x0=3.0, dt=0.01):
+    """The earliest V_inj = U t / pore_start at which a force-free particle released at
+    x0 (default: the downstream edge of the injection slab [a, 3a]) on one of ``n_lines``
+    evenly spaced y reaches a wall (gap < ``capture_gap``), carried by the particle-free
+    Darcy flow (:func:`empty_pore_flow`; the flow does not vary in z); and the share of
+    those lines that end on a wall. The first capture of a dilute adhesive run cannot come
+    much earlier: it is the transit along the fastest trajectory that ends on the
+    obstacles (near a pore corner). Forward Euler on the interpolated velocity."""
+    grid, u = empty_pore_flow(s)
+    wall = pore_walls(s)[0]
+    hi = jnp.asarray([s.length, s.width, s.depth])
+    ys = (np.arange(n_lines) + 0.5) * s.width / n_lines
+    p0 = jnp.asarray(np.stack([np.full(n_lines, x0), ys, np.full(n_lines, 0.5 * s.depth)], 1))
+    n_steps = int(3.0 * s.length / (s.velocity * dt))
+
+    @jax.jit
+    def run(p0):
+        def body(c, _):
+            p, tc, t = c
+            q = p + dt * darcy.interpolate_velocity(u, jnp.clip(p, 0.0, hi[None, :]), grid)
+            q = q.at[:, 1].set(jnp.mod(q[:, 1], s.width))
+            hit = (wall.distance(q)[0] - 1.0 < s.capture_gap) & (tc < 0) & (q[:, 0] < s.length)
+            tc = jnp.where(hit, t + dt, tc)
+            return (jnp.where((tc >= 0)[:, None], p, q), tc, t + dt), None
+        (_, tc, _), _ = jax.lax.scan(body, (p0, -jnp.ones(n_lines, p0.dtype), 0.0), None, length=n_steps)
+        return tc
+
+    tc = np.asarray(run(p0))
+    hit = tc > 0
+    v = float(s.velocity * tc[hit].min() / s.pore_start) if hit.any() else None
+    return v, float(hit.mean())
+
+
+def _single(s, pos0, t_max):
+    pair, wall, rng_ = _pair_force_fns(s)
+    walls = pore_walls(s)
+    box = (s.length + 20.0, s.width, s.depth)
+    grid, u = empty_pore_flow(s)
 
     def fluid_velocity(x, ug):
         inside = (x[:, 0] >= 0) & (x[:, 0] <= s.length)
