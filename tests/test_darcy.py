@@ -56,6 +56,48 @@ def test_cic_conserves_particle_volume():
     assert float(jnp.sum(phi)) * 1.0 == pytest.approx(float(jnp.sum(vol)), rel=1e-12)
 
 
+def test_ball_spreading_conserves_volume_and_makes_a_particle_resist_alike_anywhere_on_the_grid():
+    """A particle of radius a = h on cells of h: CIC from its centre puts it whole into one
+    cell at a cell centre (fraction clipped at 1) and into eight at a corner, so the extra
+    resistance it gives a uniform Darcy medium changes several-fold with its position;
+    spread over its ball (``radii``) it is the same to a few per cent, of the order of
+    Maxwell's dilute impermeable sphere, k0/k - 1 = 1.5 V_p / V, for the ball's reach
+    (the spread particle blocks out to ~1.4 a: 2-4x V_p); its volume is conserved,
+    and its gradient in position matches central differences."""
+    pts = darcy.ball_points()
+    assert pts.shape == (32, 3) and np.all(np.sum(pts**2, 1) <= 1.0)
+    assert np.allclose(pts.mean(0), 0.0) and np.allclose((pts**2).mean(0), 0.1875)  # ball: 0.2
+    L = (24.0, 16.0, 16.0)
+    g = darcy.DarcyGrid((24, 16, 16), L, periodic=(False, True, True))
+    vol = 4.0 / 3.0 * np.pi
+
+    def extra(p, radii):
+        p = jnp.asarray(p, jnp.float64)[None, :]
+        phi = darcy.solid_fraction_cic(p, jnp.asarray([vol]), g, radii=radii)
+        perm = darcy.cell_permeability(jnp.clip(phi, 0, 1), 2.0, 1.0)
+        return darcy.darcy_solve(perm, g, tol=1e-13).flow_rate
+
+    q0 = float(darcy.darcy_solve(jnp.ones(g.shape), g, tol=1e-13).flow_rate)
+    maxwell = 1.5 * vol / np.prod(L)
+    spots = [(12.5, 8.5, 8.5), (12.75, 8.75, 8.75), (13.0, 9.0, 9.0)]  # cell centre .. corner
+    point = np.array([q0 / float(extra(p, None)) - 1.0 for p in spots]) / maxwell
+    ball = np.array([q0 / float(extra(p, jnp.ones(1))) - 1.0 for p in spots]) / maxwell
+    assert point.max() / point.min() > 4.0
+    assert ball.max() / ball.min() < 1.15
+    assert np.all((ball > 2.0) & (ball < 4.0))
+    for p in spots:  # no cell overfilled (nothing lost to the clip at 1), volume kept
+        phi = darcy.solid_fraction_cic(jnp.asarray([p]), jnp.asarray([vol]), g, radii=jnp.ones(1))
+        assert float(jnp.sum(phi)) == pytest.approx(vol, rel=1e-12) and float(phi.max()) < 1.0
+    assert float(darcy.solid_fraction_cic(jnp.asarray([spots[0]]), jnp.asarray([vol]), g).max()) > 4.0
+
+    def q_of(x):
+        return extra(jnp.asarray([x, 8.6, 8.3]), jnp.ones(1))
+
+    x0, hx = 12.3, 1e-5
+    assert float(jax.grad(q_of)(x0)) == pytest.approx(float((q_of(x0 + hx) - q_of(x0 - hx)) / (2 * hx)),
+                                                      rel=1e-4, abs=1e-10)
+
+
 def test_permeability_gradient_through_the_solve_matches_finite_differences():
     g = darcy.DarcyGrid((6, 4, 4), (6.0, 4.0, 4.0))
     rng = np.random.default_rng(2)

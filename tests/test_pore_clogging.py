@@ -140,7 +140,7 @@ def test_higher_volume_fraction_clogs_sooner_and_adhesive_deposits_are_dendritic
     for r in (lo, hi):
         assert r["capped_fraction"] < 1e-3  # the adhesive dynamics is force-resolved, not step-limited
         assert np.all(np.diff(r["n_attached"]) >= 0)  # irreversible adhesion
-        assert np.all(r["k_over_k0"] <= 1.0 + 1e-6)
+        assert np.all(r["k_over_k0"] <= 1.0 + 1e-5)  # float32 CG solves: ~1e-6 relative noise
         # the list sized at the start for a deposit holds it: no reallocation (each
         # would recompile the runner)
         assert r["neighbor_reallocations"] == 0

@@ -39,7 +39,7 @@ from jax.scipy.sparse.linalg import cg
 
 __all__ = ["kozeny_carman", "cell_permeability", "DarcyGrid", "darcy_solve", "DarcyResult",
            "solid_fraction_cic", "sphere_solid_fraction", "fcc_pack_seed002",
-           "interpolate_velocity", "suspension_flow"]
+           "interpolate_velocity", "suspension_flow", "ball_points"]
 
 
 def kozeny_carman(porosity, diameter, kozeny=5.0):
@@ -174,7 +174,7 @@ def darcy_solve(perm, grid: DarcyGrid, viscosity=1.0, dp=1.0, tol=1e-10, maxiter
 
 
 def suspension_flow(perm, porosity, grid: DarcyGrid, positions, drag_coeff, velocities, mask, flux,
-                    viscosity=1.0, tol=1e-8):
+                    viscosity=1.0, tol=1e-8, radii=None):
     """Darcy flow at an imposed flux through the inlet with suspended particles pushing
     on the fluid (two-way momentum coupling of the unresolved CFD-DEM kind): each particle
     with ``mask`` > 0 feels the drag gamma (u/eps - v) (u the superficial velocity, eps
@@ -190,8 +190,8 @@ def suspension_flow(perm, porosity, grid: DarcyGrid, positions, drag_coeff, velo
     (v = 0) resist it with their Stokes drag. Returns (interstitial velocity (nx, ny,
     nz, 3), flux per unit pressure drop (the apparent conductance, k/k0 = its ratio to
     the particle-free value), pressure drop)."""
-    c = solid_fraction_cic(positions, drag_coeff, grid, mask=mask)
-    cv = jnp.stack([solid_fraction_cic(positions, drag_coeff * velocities[:, i], grid, mask=mask)
+    c = solid_fraction_cic(positions, drag_coeff, grid, mask=mask, radii=radii)
+    cv = jnp.stack([solid_fraction_cic(positions, drag_coeff * velocities[:, i], grid, mask=mask, radii=radii)
                     for i in range(3)], -1)
     k_eff = perm / (1.0 + perm * c / (viscosity * porosity))
     r1 = darcy_solve(k_eff, grid, viscosity=viscosity, dp=1.0, tol=tol)
@@ -223,10 +223,38 @@ def _cic_stencil(positions, grid: DarcyGrid):
         yield w, tuple(ids)
 
 
-def solid_fraction_cic(positions, volumes, grid: DarcyGrid, mask=None):
+# 32 points of a cubic lattice of spacing 1/2 (cell centres of a 4^3 split of [-1, 1]^3)
+# that lie inside the unit ball: per-axis second moment 0.1875 (uniform ball: 0.2)
+_g = (np.arange(4) + 0.5) / 2.0 - 1.0
+_BALL = np.array([(x, y, z) for x in _g for y in _g for z in _g if x * x + y * y + z * z <= 1.0])
+
+
+def ball_points():
+    """The (32, 3) offsets, in units of the radius, over which ``solid_fraction_cic``
+    spreads a particle given its radius."""
+    return _BALL.copy()
+
+
+def solid_fraction_cic(positions, volumes, grid: DarcyGrid, mask=None, radii=None):
     """Particle volume fraction on the grid by cloud-in-cell (trilinear) weights of each
     particle's volume (differentiable in positions and volumes). Periodic axes wrap,
-    others clamp to the end cells. mask: (N,) weights (1 = counted)."""
+    others clamp to the end cells. mask: (N,) weights (1 = counted).
+
+    ``radii`` (N,): spread each particle over the 32 points of :func:`ball_points`
+    scaled to its radius, V/32 each, instead of putting it all at its centre. Needed when
+    a particle is not small against a cell: with point CIC a particle of radius a = h on
+    a grid of spacing h goes whole into one cell when it sits at that cell's centre
+    (solid fraction clipped at 1, 3/4 of its volume lost to the permeability) and into
+    eight half-filled cells when it sits at a corner, so its resistance to the flow
+    changed 6x with its position on the grid (tests/test_darcy.py); spread over its
+    ball it varies by a few per cent."""
+    if radii is not None:
+        offs = jnp.asarray(_BALL, positions.dtype)
+        m = offs.shape[0]
+        positions = (positions[:, None, :] + jnp.asarray(radii, positions.dtype)[:, None, None] * offs[None]
+                     ).reshape(-1, 3)
+        volumes = jnp.repeat(jnp.asarray(volumes) / m, m)
+        mask = None if mask is None else jnp.repeat(jnp.asarray(mask), m)
     vol = volumes if mask is None else volumes * mask
     out = jnp.zeros(grid.shape, positions.dtype)
     for w, ids in _cic_stencil(positions, grid):

@@ -342,7 +342,11 @@ def run_pore_clogging(s: PoreScene, progress=None):
         The deposit (``fixed``) enters as a Kozeny-Carman solid fraction; with
         ``momentum_coupling`` the ``mobile`` particles push on the fluid with the
         reaction of their Stokes drag (:func:`darcy.suspension_flow`)."""
-        phi_dep = darcy.solid_fraction_cic(pos, vol * jnp.ones(n), grid, mask=fixed.astype(pos.dtype))
+        # each particle spread over its ball, not CIC'd from its centre: a particle of
+        # radius a on cells of a would otherwise resist 6x more or less as it sits at a
+        # cell corner or centre (darcy.solid_fraction_cic)
+        radii = a * jnp.ones(n, pos.dtype)
+        phi_dep = darcy.solid_fraction_cic(pos, vol * jnp.ones(n), grid, mask=fixed.astype(pos.dtype), radii=radii)
         Q = s.velocity * S_in
         inside = (pos[:, 0] >= 0) & (pos[:, 0] <= s.length)
         phi = jnp.clip(obstacle + phi_dep, 0.0, 1.0)
@@ -355,7 +359,8 @@ def run_pore_clogging(s: PoreScene, progress=None):
             u = r.velocity * (Q / r.flow_rate) / eps[..., None]
             return u, r.flow_rate
         m = (mobile & inside).astype(pos.dtype)
-        u, cond, _ = darcy.suspension_flow(perm, eps, grid, pos, gam_p * jnp.ones(n), vel, m, Q, tol=1e-8)
+        u, cond, _ = darcy.suspension_flow(perm, eps, grid, pos, gam_p * jnp.ones(n), vel, m, Q, tol=1e-8,
+                                           radii=radii)
         return u, cond
 
     def fluid_velocity(x, ugrid):
