@@ -13,7 +13,7 @@ geometry figure is missing: its pore may sit nearer the inlet, or its L be the
 40.32 a domain length). Each statement at a stated V_inj is therefore read twice: at the
 seed's V_inj and at c x V_inj, c = our kinematic first capture / 0.45.
 
-    python calibration/pore_seed001.py                 # all cases, draw 0 (~25 min here)
+    python calibration/pore_seed001.py                 # all cases, draw 0 (~12 min, 2-core CPU)
     python calibration/pore_seed001.py --seeds 0,1,2 --cases adhesive
     python calibration/pore_seed001.py --json-out seed001_compare.json
 

@@ -28,12 +28,12 @@ three seeds at dt = 0.01 with 37 % of steps capped, 31-35 at 0.005, 16 at 0.0025
 block in which more than ``cap_tolerance`` (0.2 %) of the free particle-steps were capped
 is rerun at half the step, and the step grows back after 20 calm blocks. At 30 F_h it
 settles at dt/8-dt/16, 60 F_h at dt/16 (capped share < 1e-5; 30 F_h, seed 0: 11 / 18 / 19
-attached by V_inj = 1 / 2 / 3, against 13 / 16 / 19 at a fixed 0.0025; ~400 s to V_inj = 3
-in float32 here); adhesive runs keep dt = 0.01 (no capped step). ``--fixed-dt`` keeps dt
+attached by V_inj = 1 / 2 / 3, against 13 / 16 / 19 at a fixed 0.0025, session 9); adhesive
+runs keep dt = 0.01 but for a rare halved block. ``--fixed-dt`` keeps dt
 fixed and the command warns when more than 1 % of the steps were capped
 (``capped_fraction``). Over three draws (README, pore clogging), capture at 10 and 30 F_h
-stays suppressed up to V_inj ~ 2; in two of six draws, a plug then forms late, as in the
-seed's capture above a critical volume, but whether it does depends on the draw. What it
+stays suppressed up to V_inj ~ 2; in some draws capture then picks up, as in the seed's
+capture above a critical volume, but whether and how much depends on the draw. What it
 does not reproduce: the repulsion does not delay the *first* capture (the slab's front,
 driven ahead of the fluid, reaches the obstacle faces at V_inj ~ 0.3). The denser 30 F_h
 deposits of step-limited runs are an artefact of the cap.
@@ -79,7 +79,24 @@ attached, k/k0 (Darcy, seed 001 eq 17), additional resistance k0/k - 1 (in units
 attached particles (particle-particle bonds closer than 2 x capture_gap) and the
 deposit porosity (:func:`deposit_porosity`: the mean local porosity within 3a of each
 attached particle, obstacles excluded); at the end (and at ``coordination_at``
-attached) the coordination histogram; snapshots of positions.
+attached) the coordination histogram; snapshots of positions; where the deposit sits
+(:func:`deposit_regions`: upstream, on the obstacle faces, in the pore mouth, in the
+pore, downstream).
+
+The fluid sees each particle spread over its ball (``radii`` of
+:func:`darcy.solid_fraction_cic`): the cells are as wide as a particle's radius, and a
+particle CIC'd from its centre resisted the flow 6x more or less as it sat at a cell
+corner or centre. What the mesh-scale Darcy flow cannot give is the Stokes drag of a
+particle in open fluid: it lets the flow go round an attached particle at the cost of
+the potential-flow pressure force (~1.5 V_p mu U / k_open for a dilute impermeable
+sphere, Maxwell), where in Stokes flow it costs 6 pi mu a U. Measured here, one attached
+particle adds 1.2e-3 to k0/k - 1 upstream and 1.2e-2 in the pore, against 1.6e-2 and
+0.15 for its Stokes drag over the slit-Poiseuille resistance of the empty pore: the
+deposit's resistance per particle is ~12x below the seed's (its additional resistance
+at 100 attached: 1 dendritic, 2.5 compact; calibration/pore_seed001.py). Time: a
+force-free particle from the injection slab reaches a wall at V_inj = 0.92 at the
+earliest (:func:`kinematic_first_capture`), the seed's first capture is at 0.45, so
+the seed's V_inj runs about twice as fast as U t / 20.16 a.
 """
 
 from __future__ import annotations
