@@ -224,9 +224,6 @@ def coordination_numbers(pos, fixed, radius, box, gap):
     return ((r - 2 * radius) < gap).sum(1)
 
 
-DEPOSIT_REGIONS = ("upstream", "faces", "mouth", "in_pore", "downstream")
-
-
 def deposit_regions(pos, fixed, s: PoreScene):
     """Where the attached particles sit, by centre, NumPy: ``in_pore`` (pore_start <= x
     <= pore_start + pore_length), ``mouth`` (within one pore width upstream of the pore,
@@ -346,8 +343,9 @@ def run_pore_clogging(s: PoreScene, progress=None):
                      ((ids % per_plane) % nz + 0.5) * s.depth / nz], 1)
 
     # Darcy grid over the physical domain, obstacles as (almost) solid cells
-    grid, obstacle, k_open = _flow_grid(s)
+    grid, obstacle = _flow_grid(s)
     walls = pore_walls(s)
+    k_open = 1.0
     vol = 4.0 / 3.0 * math.pi * a**3
 
     gam_p = 6.0 * math.pi * 1.0 * a  # Stokes drag coefficient (mu = 1)
@@ -364,17 +362,17 @@ def run_pore_clogging(s: PoreScene, progress=None):
         # cell corner or centre (darcy.solid_fraction_cic)
         radii = a * jnp.ones(n, pos.dtype)
         phi_dep = darcy.solid_fraction_cic(pos, vol * jnp.ones(n), grid, mask=fixed.astype(pos.dtype), radii=radii)
-        Q = s.velocity * S_in
-        inside = (pos[:, 0] >= 0) & (pos[:, 0] <= s.length)
         phi = jnp.clip(obstacle + phi_dep, 0.0, 1.0)
         perm = darcy.cell_permeability(phi, 2 * a, k_open)
         perm = jnp.where(obstacle > 0.99, 1e-8 * k_open, perm)
         eps = jnp.maximum(1.0 - phi, 0.3)
+        Q = s.velocity * S_in
         if not s.momentum_coupling:
             r = darcy.darcy_solve(perm, grid, viscosity=1.0, dp=1.0, tol=1e-8)
             # scale to inlet superficial velocity U; interstitial = superficial / porosity
             u = r.velocity * (Q / r.flow_rate) / eps[..., None]
             return u, r.flow_rate
+        inside = (pos[:, 0] >= 0) & (pos[:, 0] <= s.length)
         m = (mobile & inside).astype(pos.dtype)
         u, cond, _ = darcy.suspension_flow(perm, eps, grid, pos, gam_p * jnp.ones(n), vel, m, Q, tol=1e-8,
                                            radii=radii)
@@ -659,8 +657,7 @@ def single_particle_passage(s: PoreScene, y0=None, z0=None, x0=6.0, t_max=None):
 
 
 def _flow_grid(s: PoreScene):
-    """(Darcy grid over the domain, obstacle solid fraction per cell, particle-free
-    permeability k_open = 1 a^2)."""
+    """(Darcy grid over the domain, obstacle solid fraction per cell)."""
     walls = pore_walls(s)
     gshape = tuple(max(3, int(round(L / s.grid_spacing))) for L in (s.length, s.width, s.depth))
     grid = darcy.DarcyGrid(gshape, (s.length, s.width, s.depth), axis=0, periodic=(False, True, True))
@@ -668,14 +665,14 @@ def _flow_grid(s: PoreScene):
                               indexing="ij"), -1)
     s_wall = np.asarray(walls[0].distance(jnp.asarray(cc.reshape(-1, 3)))[0]).reshape(gshape)
     obstacle = jnp.asarray(np.clip(0.5 - s_wall / min(grid.spacing), 0.0, 1.0))  # solid fraction of cut cells
-    return grid, obstacle, 1.0
+    return grid, obstacle
 
 
 def empty_pore_flow(s: PoreScene):
     """(grid, interstitial velocity on it) of the particle-free pore at the inlet velocity
     U: the Darcy solve of the obstacles alone, as a single particle sees it."""
-    grid, obstacle, k_open = _flow_grid(s)
-    perm = jnp.where(obstacle > 0.99, 1e-8 * k_open, darcy.cell_permeability(obstacle, 2.0, k_open))
+    grid, obstacle = _flow_grid(s)
+    perm = jnp.where(obstacle > 0.99, 1e-8, darcy.cell_permeability(obstacle, 2.0, 1.0))
     r = darcy.darcy_solve(perm, grid, tol=1e-8)
     u = r.velocity * (s.velocity * s.width * s.depth / r.flow_rate) / jnp.maximum(1.0 - obstacle, 0.3)[..., None]
     return grid, u
