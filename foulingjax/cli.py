@@ -1098,6 +1098,7 @@ def _print_clogging(a, res, scene):
             **{k: res[k] for k in ("dt_min", "rejected_blocks") if k in res},
             "wall_time_s": res["wall_time_s"], "result_file": a.out, "plot": a.plot or None}))
         _warn_capped(res)
+        _note_pumping(res)
         return
     v = np.asarray(res["v_inj"])
     print(f"{a.scene_name}: {res['model']}")
@@ -1107,6 +1108,18 @@ def _print_clogging(a, res, scene):
           f"mean {res['mean_coordination']:.3g}; deposit porosity {res['deposit_porosity']:.3g}")
     print(f"  wrote {a.out}" + (f" and {a.plot}" if a.plot else "") + f" ({res['wall_time_s']:.1f} s)")
     _warn_capped(res)
+    _note_pumping(res)
+
+
+def _note_pumping(res, limit=1.01):
+    """Say so (stderr) when k/k0 rose above 1: a repulsive suspension held in at the inlet
+    plane pushes the fluid through its drag (README, pore clogging, seed 001 side by side),
+    so the reported k/k0 carries that push and is not a permeability of the deposit alone."""
+    k = np.asarray(res.get("k_over_k0", []), float)
+    if k.size and float(k.max()) > limit:
+        print(f"note: k/k0 rose to {float(k.max()):.3g} > 1: the repulsive suspension, held in at the inlet "
+              "plane, pushes the fluid through its drag (its osmotic pressure over the pore opening), and "
+              "k/k0 includes that push (README: pore clogging, seed 001 side by side)", file=sys.stderr)
 
 
 def _warn_capped(res, limit=0.01):

@@ -85,6 +85,23 @@ def _warning(res):
     return err.getvalue()
 
 
+def test_the_command_notes_a_k_over_k0_above_one():
+    import contextlib
+    import io
+
+    from foulingjax.cli import _note_pumping
+
+    def note(k):
+        err = io.StringIO()
+        with contextlib.redirect_stderr(err):
+            _note_pumping({"k_over_k0": np.asarray(k)})
+        return err.getvalue()
+
+    # a deposit only lowers the conductance; a held repulsive suspension can raise it
+    assert note([1.0, 0.9, 0.5]) == "" and note([1.0, 1.005]) == ""
+    assert "1.08 > 1" in note([1.0, 1.08, 1.02]) and "inlet" in note([1.0, 1.08])
+
+
 def test_cap_controller_rule():
     c = CapController(tolerance=0.01, calm=3, max_halvings=2)
     assert c.judge(10, 1000) == (True, 1.0)          # 1 %: at the tolerance, accepted
