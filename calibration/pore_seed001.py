@@ -13,6 +13,13 @@ geometry figure is missing: its pore may sit nearer the inlet, or its L be the
 40.32 a domain length). Each statement at a stated V_inj is therefore read twice: at the
 seed's V_inj and at c x V_inj, c = our kinematic first capture / 0.45.
 
+Fluid model. The seed's k/k0 is a Stokes-flow (FCM) permeability; the coupled runs' is
+the mesh-scale Darcy one, which charges an attached particle 16-27x less than Stokes
+flow in open fluid (`single_particle_resistance`). The last column therefore puts each
+deposit snapshot of our runs in Stokes flow (`stokes_grid`, FCM resistance problem:
+fixed particles only, the suspended ones carry no force there): what is left between
+that column and the seed is the deposit (how many, where), not the fluid model.
+
     python calibration/pore_seed001.py                 # all cases, draw 0 (~12 min, 2-core CPU)
     python calibration/pore_seed001.py --seeds 0,1,2 --cases adhesive
     python calibration/pore_seed001.py --json-out seed001_compare.json
@@ -30,10 +37,12 @@ import numpy as np
 HERE = os.path.dirname(os.path.abspath(__file__))
 STATEMENTS = os.path.join(HERE, "data", "seed001_pore_statements.csv")
 
-# (phi_0, F_pp = F_pw in F_h, V_inj to run to)
+# (phi_0, F_pp = F_pw in F_h, V_inj to run to, snapshots: the deposit is put in Stokes
+# flow at each, so they fall on the V_inj the statements are read at: every 0.2 for
+# 0.8 and c x 0.8 = 1.6, every 0.5 or 0.2 for 1 and c = 2)
 CASES = {
-    "adhesive": [(0.05, 0.0, 2.0), (0.10, 0.0, 2.5), (0.20, 0.0, 2.0)],
-    "repulsive": [(0.10, 10.0, 3.0), (0.10, 30.0, 4.5), (0.10, 60.0, 2.5)],
+    "adhesive": [(0.05, 0.0, 2.0, 10), (0.10, 0.0, 2.5, 5), (0.20, 0.0, 2.0, 10)],
+    "repulsive": [(0.10, 10.0, 3.0, 15), (0.10, 30.0, 4.5, 9), (0.10, 60.0, 2.5, 5)],
 }
 
 
@@ -43,17 +52,35 @@ def read_statements(path=STATEMENTS):
     return {r["id"]: dict(r, value=float(r["value"])) for r in rows}
 
 
-def run_case(phi, f, v_max, seed):
+def run_case(phi, f, v_max, seed, snapshots=0, stokes=0.5):
     from foulingjax.scenes.pore_clogging import PoreScene, run_pore_clogging
 
     r = run_pore_clogging(PoreScene(volume_fraction=phi, f_pp=f, f_pw=f, v_inj_max=v_max, seed=seed,
-                                    snapshots=0, k_stop=0.0))
+                                    snapshots=snapshots if stokes else 0, k_stop=0.0, stokes_grid=stokes))
+    extra = {}
+    if stokes:
+        extra = {"stokes_v_inj": r["stokes_v_inj"].tolist(), "stokes_k_over_k0": r["stokes_k_over_k0"].tolist(),
+                 "stokes_n_attached": r["stokes_n_attached"].tolist(),
+                 "stokes_k_over_k0_at_n": r["stokes_k_over_k0_at_n"]}
     return {"phi_0": phi, "f": f, "seed": seed, "v_inj": r["v_inj"].tolist(),
             "n_attached": r["n_attached"].tolist(), "k_over_k0": r["k_over_k0"].tolist(),
             "v_inj_first_capture": r["v_inj_first_capture"], "mean_coordination": r["mean_coordination"],
             "coordination_histogram": np.asarray(r["coordination_histogram"]).tolist(),
             "deposit_regions": r["deposit_regions"], "stop_reason": r["stop_reason"],
-            "wall_time_s": round(r["wall_time_s"], 1)}
+            "wall_time_s": round(r["wall_time_s"], 1), **extra}
+
+
+def stokes_at(run, v, tol=0.06):
+    """The deposit's Stokes k/k0 at the snapshot nearest V_inj = v (None if none within tol)."""
+    x = np.asarray(run.get("stokes_v_inj", []))
+    if not x.size or np.min(np.abs(x - v)) > tol:
+        return None
+    return run["stokes_k_over_k0"][int(np.argmin(np.abs(x - v)))]
+
+
+def stokes_first_below(run, k):
+    x, kk = np.asarray(run.get("stokes_v_inj", [])), np.asarray(run.get("stokes_k_over_k0", []))
+    return float(x[np.argmax(kk <= k)]) if (kk <= k).any() else None
 
 
 def at(run, v):
@@ -84,7 +111,8 @@ def _fmt(vals, nd=2):
 
 
 def compare(st, runs, c):
-    """Rows (statement, seed value, ours at the seed's V_inj, ours at c x V_inj)."""
+    """Rows (statement, seed value, ours at the seed's V_inj, ours at c x V_inj, the
+    deposit's Stokes k/k0 (or k0/k - 1) at c x V_inj)."""
     def sel(phi, f):
         return [r for r in runs if abs(r["phi_0"] - phi) < 1e-9 and r["f"] == f]
 
@@ -93,35 +121,41 @@ def compare(st, runs, c):
     if ad:
         rows.append(("first adhesive capture, V_inj (5-20 %)", st["first_capture"]["value"],
                      _fmt([r["v_inj_first_capture"] for r in ad]),
-                     f"c = {c:.2f}: seed value x c = {c * st['first_capture']['value']:.2f}"))
+                     f"c = {c:.2f}: seed value x c = {c * st['first_capture']['value']:.2f}", ""))
     for phi, ik, inn in ((0.05, "k_08_phi5", "n_08_phi5"), (0.20, "k_08_phi20", "n_08_phi20")):
         rs = sel(phi, 0.0)
         if rs:
             v = 0.8
             a, b = [at(r, v) for r in rs], [at(r, c * v) for r in rs]
             rows.append((f"phi_0 = {phi:.0%}, V_inj = 0.8: attached", st[inn]["value"],
-                         _fmt([x[0] if x else None for x in a]), _fmt([x[0] if x else None for x in b])))
+                         _fmt([x[0] if x else None for x in a]), _fmt([x[0] if x else None for x in b]), ""))
             rows.append((f"phi_0 = {phi:.0%}, V_inj = 0.8: k/k0", st[ik]["value"],
-                         _fmt([x[1] if x else None for x in a]), _fmt([x[1] if x else None for x in b])))
+                         _fmt([x[1] if x else None for x in a]), _fmt([x[1] if x else None for x in b]),
+                         _fmt([stokes_at(r, c * v, tol=0.1) for r in rs], 3)))
     rs = sel(0.10, 10.0)
     if rs:
         a, b = [at(r, 1.0) for r in rs], [at(r, c) for r in rs]
         rows.append(("10 F_h, V_inj = 1: k/k0", st["k_1_f10"]["value"],
-                     _fmt([x[1] if x else None for x in a]), _fmt([x[1] if x else None for x in b])))
+                     _fmt([x[1] if x else None for x in a]), _fmt([x[1] if x else None for x in b]),
+                     _fmt([stokes_at(r, c, tol=0.1) for r in rs], 3)))
     rs = sel(0.10, 30.0)
     if rs:
         rows.append(("30 F_h: V_inj at which k/k0 reaches 0.4", st["vk04_f30"]["value"],
                      _fmt([first_below(r, 0.4) for r in rs]),
-                     f"(seed value x c = {c * st['vk04_f30']['value']:.2f})"))
+                     f"(seed value x c = {c * st['vk04_f30']['value']:.2f})",
+                     _fmt([stokes_first_below(r, 0.4) for r in rs])))
     rs = sel(0.10, 60.0)
     if rs:
         rows.append(("60 F_h: lowest k/k0 (no drop)", st["kmin_f60"]["value"],
-                     _fmt([float(min(r["k_over_k0"])) for r in rs]), "(whole run)"))
+                     _fmt([float(min(r["k_over_k0"])) for r in rs]), "(whole run)",
+                     _fmt([float(min(r["stokes_k_over_k0"])) if r.get("stokes_k_over_k0") else None for r in rs])))
     for f, key in ((0.0, "r100_f0"), (30.0, "r100_f30")):
         rs = sel(0.10, f)
         if rs:
             rows.append((f"{f:g} F_h, 100 attached: k0/k - 1", st[key]["value"],
-                         _fmt([resistance_at(r, 100) for r in rs]), "(at 100 attached)"))
+                         _fmt([resistance_at(r, 100) for r in rs]), "(at 100 attached)",
+                         _fmt([1.0 / r["stokes_k_over_k0_at_n"] - 1.0 if r.get("stokes_k_over_k0_at_n") else None
+                               for r in rs])))
     return rows
 
 
@@ -130,6 +164,8 @@ def main(argv=None):
     p.add_argument("--seeds", default="0", help="comma list of random draws (default 0)")
     p.add_argument("--cases", default="adhesive,repulsive", help="adhesive, repulsive or both (default)")
     p.add_argument("--json-out", default=None, help="write every run's series and the table here")
+    p.add_argument("--stokes-grid", type=float, default=0.5,
+                   help="cell size (a) of the Stokes (FCM) resistance of each deposit snapshot; 0: off")
     a = p.parse_args(argv)
     import jax
 
@@ -144,18 +180,20 @@ def main(argv=None):
                       "time_factor_c": c}), flush=True)
     runs = []
     for case in a.cases.split(","):
-        for phi, f, v_max in CASES[case.strip()]:
+        for phi, f, v_max, snaps in CASES[case.strip()]:
             for seed in (int(x) for x in a.seeds.split(",")):
-                r = run_case(phi, f, v_max, seed)
+                r = run_case(phi, f, v_max, seed, snaps, a.stokes_grid)
                 runs.append(r)
-                print(json.dumps({k: v for k, v in r.items() if k not in ("v_inj", "n_attached", "k_over_k0")}
+                print(json.dumps({k: v for k, v in r.items() if k not in ("v_inj", "n_attached", "k_over_k0",
+                                                                          "stokes_n_attached")}
                                  | {"attached_at": {x: at(r, x) for x in (0.8, 1, 1.6, 2, 3, 4) if at(r, x)}}),
                       flush=True)
     rows = compare(st, runs, c)
-    print("\n| seed 001 statement | seed | ours at the seed's V_inj | ours at c x V_inj |")
-    print("| --- | --- | --- | --- |")
+    print("\n| seed 001 statement | seed | ours at the seed's V_inj | ours at c x V_inj "
+          "| our deposit in Stokes flow, at c x V_inj |")
+    print("| --- | --- | --- | --- | --- |")
     for row in rows:
-        print(f"| {row[0]} | {row[1]:g} | {row[2]} | {row[3]} |")
+        print(f"| {row[0]} | {row[1]:g} | {row[2]} | {row[3]} | {row[4]} |")
     if a.json_out:
         with open(a.json_out, "w") as fh:
             json.dump({"time_factor_c": c, "kinematic_first_capture": v_kin, "runs": runs,

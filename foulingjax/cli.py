@@ -1038,7 +1038,7 @@ def cmd_run_pore_clogging(a):
                                        "v_inj_max", "k_stop", "capture_gap", "dt", "grid_spacing",
                                        "coupling_interval", "snapshots", "pore_width", "debye_length",
                                        "coordination_at", "injection_distance", "inlet_barrier",
-                                       "adaptive_dt", "cap_tolerance"),
+                                       "adaptive_dt", "cap_tolerance", "stokes_grid"),
                         (), "run pore-clogging")
     _jax(True)
     from .io import write_h5
@@ -1096,6 +1096,9 @@ def _print_clogging(a, res, scene):
                for k in ("deposit_v_inj", "deposit_porosity_series", "mean_coordination_series") if k in res},
             "n_capped_steps": res.get("n_capped_steps", 0), "capped_fraction": res.get("capped_fraction"),
             **{k: res[k] for k in ("dt_min", "rejected_blocks") if k in res},
+            **{k: (None if res[k] is None else np.asarray(res[k]).tolist())
+               for k in ("stokes_v_inj", "stokes_k_over_k0", "stokes_n_attached", "stokes_k_over_k0_at_n")
+               if k in res},
             "wall_time_s": res["wall_time_s"], "result_file": a.out, "plot": a.plot or None}))
         _warn_capped(res)
         _note_pumping(res)
@@ -1106,6 +1109,10 @@ def _print_clogging(a, res, scene):
           f"k/k0 = {res['k_over_k0'][-1]:.3g}, first capture at V_inj = {res['v_inj_first_capture']}")
     print(f"  coordination histogram (0..6): {np.asarray(res['coordination_histogram']).tolist()}, "
           f"mean {res['mean_coordination']:.3g}; deposit porosity {res['deposit_porosity']:.3g}")
+    if "stokes_k_over_k0" in res:
+        print("  deposit in Stokes flow (FCM resistance problem): k/k0 = "
+              + ", ".join(f"{k:.3g} ({n} attached, V_inj {v:.2g})" for v, k, n in
+                          zip(res["stokes_v_inj"], res["stokes_k_over_k0"], res["stokes_n_attached"])))
     print(f"  wrote {a.out}" + (f" and {a.plot}" if a.plot else "") + f" ({res['wall_time_s']:.1f} s)")
     _warn_capped(res)
     _note_pumping(res)
@@ -1258,6 +1265,10 @@ def build_parser():
                          "(default 0.002)")
     rp.add_argument("--grid-spacing", type=float, default=None, help="Darcy cell size in a (default 1)")
     rp.add_argument("--coupling-interval", type=int, default=None, help="steps between Darcy solves (default 20)")
+    rp.add_argument("--stokes-grid", type=float, default=None,
+                    help="also compute the deposit's Stokes-flow k/k0 (force-coupling resistance problem, as "
+                         "seed 001) at each snapshot and at the end, on cells of this size in a, e.g. 0.5 "
+                         "(default 0: off; a few s per snapshot). JSON: stokes_v_inj, stokes_k_over_k0")
     rp.add_argument("--snapshots", type=int, default=None, help="position snapshots stored (default 6)")
     rp.add_argument("--pore-width", type=float, default=None, help="pore width in a (default 8: pore/particle 4)")
     rp.add_argument("--debye-length", type=float, default=None,

@@ -115,7 +115,9 @@ def test_kinematic_first_capture_scales_with_the_transit():
 def test_higher_volume_fraction_clogs_sooner_and_adhesive_deposits_are_dendritic():
     base = dict(v_inj_max=1.3, snapshots=0)  # 20 %: 100 attached by V_inj = 1.2
     lo = run_pore_clogging(PoreScene(volume_fraction=0.05, n_max=150, **base))  # 81 injected
-    hi = run_pore_clogging(PoreScene(volume_fraction=0.2, n_max=450, **base))   # 323 injected
+    # the 20 % deposit is also put in Stokes flow (FCM resistance problem) at the end and
+    # when 100 were attached
+    hi = run_pore_clogging(PoreScene(volume_fraction=0.2, n_max=450, stokes_grid=0.5, **base))   # 323 injected
     # seed 001 sec 3.1: at the same injected volume, phi_0 = 20 % has attached more and
     # lost more permeability than 5 %
     assert lo["v_inj_first_capture"] is not None
@@ -149,6 +151,14 @@ def test_higher_volume_fraction_clogs_sooner_and_adhesive_deposits_are_dendritic
     hn = np.asarray(hi["coordination_histogram_at_n"])
     assert hn.sum() >= 100 and hi["v_inj_at_n"] <= 1.3
     assert hi["mean_coordination_at_n"] == pytest.approx(float((np.arange(7) * hn).sum() / hn.sum()))
+    # minimum dissipation (Helmholtz): at a fixed flow rate, the final deposit holds the
+    # one at 100 attached and more, so its Stokes k/k0 can only be lower; and Stokes flow
+    # charges each attached particle its drag, where the mesh-scale Darcy flow goes round
+    # it at a potential-flow cost, so the Stokes k/k0 of the same deposit is the lower
+    ks = hi["stokes_k_over_k0"]
+    assert hi["stokes_n_attached"][-1] == hi["n_attached"][-1]
+    assert 0.0 < ks[-1] <= hi["stokes_k_over_k0_at_n"] < 1.0
+    assert ks[-1] < hi["k_over_k0"][-1]
 
 
 def test_cli_pore_clogging_json_contract(tmp_path):

@@ -114,7 +114,7 @@ from .. import dem
 from ..dem import darcy, forces
 
 __all__ = ["PoreScene", "CapController", "run_pore_clogging", "pore_walls", "coordination_numbers", "deposit_porosity",
-           "deposit_regions", "empty_pore_flow", "kinematic_first_capture"]
+           "deposit_regions", "empty_pore_flow", "kinematic_first_capture", "stokes_pore", "single_particle_resistance"]
 
 @dataclass(frozen=True)
 class PoreScene:
@@ -149,6 +149,7 @@ class PoreScene:
     porosity_every: int = 10             # coupling intervals (block x dt of time) between deposit porosity / coordination records
     momentum_coupling: bool = True       # suspended particles push on the fluid (see flow())
     inlet_barrier: bool = True           # particle-tight inlet plane (see run_pore_clogging)
+    stokes_grid: float = 0.0             # > 0: also the deposit's Stokes k/k0 (FCM, cells of this size in a) at each snapshot
 
     def validate(self):
         def need(name, ok, what):
@@ -174,6 +175,7 @@ class PoreScene:
         need("coupling_interval", lambda v: isinstance(v, int) and 1 <= v <= 10000, "an integer in [1, 1e4]")
         need("force_scale", lambda v: fin(v) and 0 < v <= 100, "in (0, 100] (units of 6 pi mu a U_ref)")
         need("grid_spacing", lambda v: fin(v) and 0.25 <= v <= 4.0, "in [0.25, 4] (units of a)")
+        need("stokes_grid", lambda v: fin(v) and (v == 0 or 0.25 <= v <= 1.0), "0 (off) or in [0.25, 1] (units of a)")
         # stability: a step may carry a particle at most ~0.05 a at the pore velocity
         need("adaptive_dt", lambda v: isinstance(v, bool), "True or False")
         need("cap_tolerance", lambda v: fin(v) and 0 < v < 1, "in (0, 1) (a share of particle-steps)")
@@ -209,6 +211,36 @@ def _pair_force_fns(s: PoreScene):
     wall = forces.seed001_wall_force(ham, s.f_pw * fh, kappa, **common)
     rng = s.edl_range if (s.f_pp > 0 or s.f_pw > 0) else s.vdw_range
     return pair, wall, max(rng, s.vdw_range)
+
+
+def _deposit_permeability(grid, obstacle, pos, fixed, a=1.0, k_open=1.0):
+    """(cell permeability, porosity floored at 0.3) of the Darcy grid with the obstacles
+    and the ``fixed`` particles as Kozeny-Carman solid fraction, each particle spread over
+    its ball."""
+    n = pos.shape[0]
+    radii = a * jnp.ones(n, pos.dtype)
+    vol = 4.0 / 3.0 * math.pi * a**3
+    phi_dep = darcy.solid_fraction_cic(pos, vol * jnp.ones(n), grid, mask=fixed.astype(pos.dtype), radii=radii)
+    phi = jnp.clip(obstacle + phi_dep, 0.0, 1.0)
+    perm = darcy.cell_permeability(phi, 2 * a, k_open)
+    perm = jnp.where(obstacle > 0.99, 1e-8 * k_open, perm)
+    return perm, jnp.maximum(1.0 - phi, 0.3)
+
+
+def single_particle_resistance(s: PoreScene, centre, stokes_cell=0.5):
+    """Additional resistance k0/k - 1 of one particle held at ``centre`` in the empty
+    pore: (mesh-scale Darcy as the coupled runs see it, Stokes flow by the FCM resistance
+    problem). Where they differ is the fluid model's part of the gap to seed 001."""
+    grid, obstacle = _flow_grid(s)
+    one = jnp.asarray(np.atleast_2d(np.asarray(centre, float)))
+
+    def k_darcy(fixed):
+        perm, _ = _deposit_permeability(grid, obstacle, one, fixed)
+        return float(darcy.darcy_solve(perm, grid, viscosity=1.0, dp=1.0, tol=1e-10).flow_rate)
+
+    r_darcy = k_darcy(jnp.zeros(1, bool)) / k_darcy(jnp.ones(1, bool)) - 1.0
+    S = stokes_pore(s, cell=stokes_cell)
+    return r_darcy, 1.0 / S.permeability_ratio(np.asarray(one), 1.0, inlet_velocity=s.velocity) - 1.0
 
 
 def coordination_numbers(pos, fixed, radius, box, gap):
@@ -361,11 +393,7 @@ def run_pore_clogging(s: PoreScene, progress=None):
         # radius a on cells of a would otherwise resist 6x more or less as it sits at a
         # cell corner or centre (darcy.solid_fraction_cic)
         radii = a * jnp.ones(n, pos.dtype)
-        phi_dep = darcy.solid_fraction_cic(pos, vol * jnp.ones(n), grid, mask=fixed.astype(pos.dtype), radii=radii)
-        phi = jnp.clip(obstacle + phi_dep, 0.0, 1.0)
-        perm = darcy.cell_permeability(phi, 2 * a, k_open)
-        perm = jnp.where(obstacle > 0.99, 1e-8 * k_open, perm)
-        eps = jnp.maximum(1.0 - phi, 0.3)
+        perm, eps = _deposit_permeability(grid, obstacle, pos, fixed, a, k_open)
         Q = s.velocity * S_in
         if not s.momentum_coupling:
             r = darcy.darcy_solve(perm, grid, viscosity=1.0, dp=1.0, tol=1e-8)
@@ -425,14 +453,14 @@ def run_pore_clogging(s: PoreScene, progress=None):
     next_slot = 0
     n_injected = 0
     series = {k: [] for k in ("v_inj", "n_attached", "k_over_k0", "n_injected", "n_in_domain", "dt")}
-    snaps, snap_v = [], []
+    snaps, snap_v, snap_fixed = [], [], []
     t_end = s.v_inj_max * L_ref / s.velocity
     snap_times = list(np.linspace(0, t_end, s.snapshots + 1)[1:]) if s.snapshots else []
     stop = "v_inj_max"
     k_rel = 1.0
     realloc = 0
     blocked_injection = 0
-    coord_at, v_coord_at = None, None
+    coord_at, v_coord_at, deposit_at = None, None, None
     deposit = {"v_inj": [], "porosity": [], "coordination": []}
     free_steps = 0  # free particle-steps (counted per coupling block), for capped_fraction
     t_next_porosity = s.porosity_every * block * s.dt * (1.0 - 1e-9)
@@ -526,10 +554,12 @@ def run_pore_clogging(s: PoreScene, progress=None):
         if coord_at is None and fixed_np.sum() >= s.coordination_at:
             coord_at = coordination_numbers(np.asarray(st.position), fixed_np, a, box, 2 * s.capture_gap)
             v_coord_at = s.velocity * t / L_ref
+            deposit_at = np.asarray(st.position)[fixed_np]
         if snap_times and t >= snap_times[0]:
             snap_times.pop(0)
             snaps.append(np.where(np.asarray(st.active)[:, None], np.asarray(st.position), np.nan))
             snap_v.append(s.velocity * t / L_ref)
+            snap_fixed.append(fixed_np.copy())
         if progress:
             progress(min(int(100 * t / t_end), 100), 100)
         if k_rel < s.k_stop:
@@ -562,6 +592,7 @@ def run_pore_clogging(s: PoreScene, progress=None):
         "mean_coordination_series": np.asarray(deposit["coordination"]),
         "snapshots": np.asarray(snaps) if snaps else np.zeros((0, n, 3)),
         "snapshot_v_inj": np.asarray(snap_v),
+        "snapshot_fixed": np.asarray(snap_fixed) if snap_fixed else np.zeros((0, n), bool),
         "final_positions": np.where(np.asarray(st.active)[:, None], pos, np.nan),
         "final_fixed": fixed_np,
         "stop_reason": stop, "n_capped_steps": int(st.n_capped),
@@ -578,9 +609,52 @@ def run_pore_clogging(s: PoreScene, progress=None):
         "wall_time_s": time.perf_counter() - t0,
         "scene": {k: v for k, v in asdict(s).items()},
     })
+    if s.stokes_grid > 0:
+        out.update(_stokes_diagnostic(s, snaps, snap_fixed, snap_v, pos, fixed_np, out["v_inj"][-1] if len(v) else 0.0,
+                                      deposit_at))
+        out["wall_time_s"] = time.perf_counter() - t0
     if progress:
         progress(100, 100)
     return out
+
+
+def stokes_pore(s: PoreScene, cell=None):
+    """The empty seed 001 pore as a :class:`foulingjax.dem.stokes.StokesChannel` with
+    cells of about ``cell`` (default ``s.stokes_grid``, else 0.5) particle radii."""
+    from ..dem.stokes import StokesChannel
+
+    h = cell or s.stokes_grid or 0.5
+    x0, x1, half = s.pore_start, s.pore_start + s.pore_length, 0.5 * s.pore_width
+
+    def solid(x, y):
+        return (x >= x0) & (x <= x1) & (np.abs(np.mod(y, s.width) - 0.5 * s.width) >= half)
+
+    shape = tuple(max(8, int(round(L / h))) for L in (s.length, s.width, s.depth))
+    return StokesChannel(shape, (s.length, s.width, s.depth), solid)
+
+
+def _stokes_diagnostic(s, snaps, snap_fixed, snap_v, pos, fixed, v_end, deposit_at):
+    """k/k0 of the deposit in Stokes flow (FCM resistance problem, seed 001 sec. 2.4)
+    at each snapshot, at the end and when ``coordination_at`` were first attached:
+    the fixed particles only (the suspended ones carry no force in this diagnostic)."""
+    S = stokes_pore(s)
+    dp0 = S.pressure_drop(S.solve(inlet_velocity=s.velocity)[3])
+
+    def k_of(p):
+        if len(p) == 0:
+            return 1.0
+        _, pr, _, _ = S.resistance(p, 1.0, inlet_velocity=s.velocity)
+        return dp0 / S.pressure_drop(pr)
+
+    vs, ks, ns = [], [], []
+    for sn, fx, vv in zip(snaps, snap_fixed, snap_v):
+        p = np.asarray(sn)[np.asarray(fx)]
+        vs.append(vv), ks.append(k_of(p)), ns.append(len(p))
+    if not vs or vs[-1] < v_end - 1e-9:
+        p = np.asarray(pos)[np.asarray(fixed)]
+        vs.append(v_end), ks.append(k_of(p)), ns.append(len(p))
+    return {"stokes_v_inj": np.asarray(vs), "stokes_k_over_k0": np.asarray(ks), "stokes_n_attached": np.asarray(ns),
+            "stokes_k_over_k0_at_n": None if deposit_at is None else k_of(deposit_at)}
 
 
 def plot_clogging(res, path, title="pore clogging"):
@@ -597,7 +671,11 @@ def plot_clogging(res, path, title="pore clogging"):
     ax.set_xlabel("normalised injected volume V_inj = U t / L")
     ax.set_ylabel("particles attached")
     ax = fig.add_subplot(2, 3, 2)
-    ax.plot(res["v_inj"], res["k_over_k0"])
+    line, = ax.plot(res["v_inj"], res["k_over_k0"])
+    if "stokes_k_over_k0" in res:
+        line.set_label("Darcy (coupled)")
+        ax.plot(res["stokes_v_inj"], res["stokes_k_over_k0"], "o", label="deposit in Stokes flow (FCM)")
+        ax.legend(fontsize=7)
     ax.set_xlabel("V_inj")
     ax.set_ylabel("k / k0 (Darcy, seed 001 eq 17)")
     if len(res.get("deposit_porosity_series", ())):
