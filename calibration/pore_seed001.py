@@ -23,6 +23,7 @@ that column and the seed is the deposit (how many, where), not the fluid model.
     python calibration/pore_seed001.py                 # all cases, draw 0 (~12 min, 2-core CPU)
     python calibration/pore_seed001.py --seeds 0,1,2 --cases adhesive
     python calibration/pore_seed001.py --json-out seed001_compare.json
+    python calibration/pore_seed001.py --fluid stokes  # particles in the Stokes flow round the deposit
 
 Prints one JSON line per case as it finishes, then a markdown table.
 """
@@ -52,17 +53,18 @@ def read_statements(path=STATEMENTS):
     return {r["id"]: dict(r, value=float(r["value"])) for r in rows}
 
 
-def run_case(phi, f, v_max, seed, snapshots=0, stokes=0.5):
+def run_case(phi, f, v_max, seed, snapshots=0, stokes=0.5, fluid="darcy"):
     from foulingjax.scenes.pore_clogging import PoreScene, run_pore_clogging
 
     r = run_pore_clogging(PoreScene(volume_fraction=phi, f_pp=f, f_pw=f, v_inj_max=v_max, seed=seed,
-                                    snapshots=snapshots if stokes else 0, k_stop=0.0, stokes_grid=stokes))
+                                    snapshots=snapshots if stokes else 0, k_stop=0.0, stokes_grid=stokes,
+                                    fluid=fluid))
     extra = {}
     if stokes:
         extra = {"stokes_v_inj": r["stokes_v_inj"].tolist(), "stokes_k_over_k0": r["stokes_k_over_k0"].tolist(),
                  "stokes_n_attached": r["stokes_n_attached"].tolist(),
                  "stokes_k_over_k0_at_n": r["stokes_k_over_k0_at_n"]}
-    return {"phi_0": phi, "f": f, "seed": seed, "v_inj": r["v_inj"].tolist(),
+    return {"phi_0": phi, "f": f, "seed": seed, "fluid": fluid, "v_inj": r["v_inj"].tolist(),
             "n_attached": r["n_attached"].tolist(), "k_over_k0": r["k_over_k0"].tolist(),
             "v_inj_first_capture": r["v_inj_first_capture"], "mean_coordination": r["mean_coordination"],
             "coordination_histogram": np.asarray(r["coordination_histogram"]).tolist(),
@@ -164,6 +166,8 @@ def main(argv=None):
     p.add_argument("--seeds", default="0", help="comma list of random draws (default 0)")
     p.add_argument("--cases", default="adhesive,repulsive", help="adhesive, repulsive or both (default)")
     p.add_argument("--json-out", default=None, help="write every run's series and the table here")
+    p.add_argument("--fluid", choices=("darcy", "stokes"), default="darcy",
+                   help="fluid the particles move in (PoreScene.fluid; default darcy)")
     p.add_argument("--stokes-grid", type=float, default=0.5,
                    help="cell size (a) of the Stokes (FCM) resistance of each deposit snapshot; 0: off")
     a = p.parse_args(argv)
@@ -182,7 +186,7 @@ def main(argv=None):
     for case in a.cases.split(","):
         for phi, f, v_max, snaps in CASES[case.strip()]:
             for seed in (int(x) for x in a.seeds.split(",")):
-                r = run_case(phi, f, v_max, seed, snaps, a.stokes_grid)
+                r = run_case(phi, f, v_max, seed, snaps, a.stokes_grid, a.fluid)
                 runs.append(r)
                 print(json.dumps({k: v for k, v in r.items() if k not in ("v_inj", "n_attached", "k_over_k0",
                                                                           "stokes_n_attached")}

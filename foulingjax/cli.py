@@ -1038,7 +1038,8 @@ def cmd_run_pore_clogging(a):
                                        "v_inj_max", "k_stop", "capture_gap", "dt", "grid_spacing",
                                        "coupling_interval", "snapshots", "pore_width", "debye_length",
                                        "coordination_at", "injection_distance", "inlet_barrier",
-                                       "adaptive_dt", "cap_tolerance", "stokes_grid"),
+                                       "adaptive_dt", "cap_tolerance", "stokes_grid", "fluid",
+                                       "stokes_every"),
                         (), "run pore-clogging")
     _jax(True)
     from .io import write_h5
@@ -1046,8 +1047,11 @@ def cmd_run_pore_clogging(a):
 
     res = run_pore_clogging(scene, progress=_progress("run pore-clogging"))
     res["model"] = ("overdamped DEM (jax-md neighbour lists) with seed 001 DLVO and non-overlap forces, "
-                    "irreversible adhesion, two-way coupled mesh-scale Darcy/Kozeny-Carman fluid (deposit as solid "
-                    "fraction, suspended particles through their drag reaction), particle-tight inlet plane")
+                    "irreversible adhesion, " + (
+                        "two-way coupled mesh-scale Darcy/Kozeny-Carman fluid (deposit as solid fraction, suspended "
+                        "particles through their drag reaction)" if scene.fluid == "darcy" else
+                        "Stokes flow round the deposit (force-coupling resistance problem, seed 001 sec. 2.4; "
+                        "suspended particles carry no force into it)") + ", particle-tight inlet plane")
     write_h5(a.out, h5_tree(res))
     if a.plot:
         plot_clogging(res, a.plot, title=f"pore clogging: phi0 = {scene.volume_fraction}, F_pp = {scene.f_pp} F_h, "
@@ -1265,6 +1269,14 @@ def build_parser():
                          "(default 0.002)")
     rp.add_argument("--grid-spacing", type=float, default=None, help="Darcy cell size in a (default 1)")
     rp.add_argument("--coupling-interval", type=int, default=None, help="steps between Darcy solves (default 20)")
+    rp.add_argument("--fluid", choices=("darcy", "stokes"), default=None,
+                    help="fluid the particles move in: darcy (default; mesh-scale Darcy/Kozeny-Carman, two-way "
+                         "coupled, differentiable) or stokes (Stokes flow round the deposit by the force-coupling "
+                         "resistance problem, as seed 001, on cells of --stokes-grid (default 0.5 a), solved again "
+                         "every --stokes-every blocks once the deposit grew; k/k0 is then the Stokes one; host "
+                         "SciPy, not differentiable, ~2x slower)")
+    rp.add_argument("--stokes-every", type=int, default=None,
+                    help="--fluid stokes: coupling blocks between Stokes solves (default 10: 0.1 V_inj)")
     rp.add_argument("--stokes-grid", type=float, default=None,
                     help="also compute the deposit's Stokes-flow k/k0 (force-coupling resistance problem, as "
                          "seed 001) at each snapshot and at the end, on cells of this size in a, e.g. 0.5 "

@@ -20,20 +20,26 @@ def _f32():
     jax.config.update("jax_enable_x64", True)
 
 
-def test_single_particle_stops_at_u1_and_passes_at_u15():
+@pytest.mark.parametrize("fluid", ["darcy", "stokes"])
+def test_single_particle_stops_at_u1_and_passes_at_u15(fluid):
     """Seed 001 sec 4.3: F_pw = 30 F_h stops a particle in front of the pore at U = 1
     (an equilibrium upstream of the pore entrance, from any release height) and lets it
-    pass at U = 1.5."""
-    s1 = PoreScene(velocity=1.0, f_pw=30.0)
+    pass at U = 1.5 -- in either fluid, each with its fitted force scale F_h (the Stokes
+    flow peaks on the pore axis, 1.5x its mean in a slit, where the Darcy flow is plug
+    flow, so the same F_pw holds less there and F_h must be larger)."""
+    s1 = PoreScene(velocity=1.0, f_pw=30.0, fluid=fluid)
     for y in (12.48, 10.0):
         passed, x = single_particle_passage(s1, y0=y)
         assert not passed
         # it waits in front of the pore, within a few Debye lengths of the entrance
         assert s1.pore_start - 3 * s1.debye_length < x < s1.pore_start - 1.0
-    passed, x = single_particle_passage(PoreScene(velocity=1.5, f_pw=30.0))
+    passed, x = single_particle_passage(PoreScene(velocity=1.5, f_pw=30.0, fluid=fluid))
     assert passed and x > s1.length
     # without repulsion the particle follows the flow through the pore at U = 1
-    assert single_particle_passage(PoreScene(velocity=1.0, f_pw=0.0))[0]
+    assert single_particle_passage(PoreScene(velocity=1.0, f_pw=0.0, fluid=fluid))[0]
+    # with the Darcy flow's force scale, 30 F_h no longer holds it at U = 1 in Stokes flow
+    if fluid == "stokes":
+        assert single_particle_passage(PoreScene(velocity=1.0, f_pw=30.0, fluid=fluid, force_scale=0.065))[0]
 
 
 def test_coordination_numbers_of_a_known_cluster():
@@ -211,3 +217,18 @@ def test_microchannel_freeze_rule_and_json_contract(tmp_path):
     assert np.all(rr + a <= R * 1.001)           # nothing leaves the channel
     assert np.all(rr[fx[ok]] + a >= R * 0.995)    # frozen particles sit at the wall
     assert np.all(np.asarray(d["k_over_k0"]) <= 1 + 1e-9)
+
+
+def test_stokes_coupled_run_only_loses_permeability_as_the_deposit_grows():
+    """fluid = "stokes": the particles move in the Stokes flow round the deposit (FCM
+    resistance problem). Its k/k0 is that of the fixed particles alone, and a deposit
+    only grows (irreversible adhesion), so by the minimum dissipation theorem k/k0 can
+    only fall; the flow rate through every section is the inlet's."""
+    r = run_pore_clogging(PoreScene(volume_fraction=0.2, v_inj_max=1.15, fluid="stokes", stokes_every=5,
+                                    snapshots=0, n_max=450))
+    k, n = np.asarray(r["k_over_k0"]), np.asarray(r["n_attached"])
+    assert n[-1] >= 20 and k[-1] < 0.9
+    assert np.all(np.diff(k) <= 1e-5) and np.all(k <= 1.0 + 1e-6)
+    assert np.all(np.diff(n) >= 0)
+    with pytest.raises(ValueError, match="fluid"):
+        PoreScene(fluid="brinkman").validate()

@@ -267,11 +267,18 @@ class StokesChannel:
         n = np.prod(self.shape)
         return tuple(vec[c * n:(c + 1) * n].reshape(self.shape) for c in range(3))
 
-    def resistance(self, centres, radius, inlet_velocity=1.0, tol=1e-6, maxiter=500):
+    def cell_velocity(self, vel, inlet_velocity=1.0):
+        """The staggered (u, v, w) of :meth:`solve` averaged to cell centres, (nx, ny, nz, 3)."""
+        u, v, w = vel
+        uf = np.concatenate([np.full((1,) + u.shape[1:], float(inlet_velocity)), u], 0)
+        return np.stack([0.5 * (uf[1:] + uf[:-1]), 0.5 * (v + np.roll(v, 1, 1)), 0.5 * (w + np.roll(w, 1, 2))], -1)
+
+    def resistance(self, centres, radius, inlet_velocity=1.0, tol=1e-6, maxiter=500, x0=None):
         """Seed 001 sec. 2.4: forces on the fixed particles at ``centres`` (N x 3) that
         hold them at rest in the flow. Returns (forces exerted on the fluid by the
         particles, N x 3; the pressure field; the velocity field; CG iterations).
-        Conjugate gradients on the mobility matrix M = J L^-1 J^T / dV."""
+        Conjugate gradients on the mobility matrix M = J L^-1 J^T / dV, from ``x0`` (N x 3
+        forces, e.g. those of the same particles at the previous solve) if given."""
         vol = float(np.prod(self.h))
         u0 = self.solve(inlet_velocity=inlet_velocity)
         if len(centres) == 0:
@@ -298,7 +305,8 @@ class StokesChannel:
         # is not positive definite under the minimum image of the periodic directions
         scale = 6.0 * math.pi * self.mu * radius
         prec = spla.LinearOperator((n, n), matvec=lambda r: scale * r, dtype=float)
-        F, info = spla.cg(op, -v0, rtol=tol, maxiter=maxiter, callback=cb, M=prec)
+        F, info = spla.cg(op, -v0, rtol=tol, maxiter=maxiter, callback=cb, M=prec,
+                          x0=None if x0 is None else np.asarray(x0, float).ravel())
         if info != 0:
             raise RuntimeError(f"Stokes resistance problem did not converge in {maxiter} iterations "
                                f"(N = {len(centres)} fixed particles, tol = {tol})")

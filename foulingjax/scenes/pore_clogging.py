@@ -42,8 +42,8 @@ Units: lengths in particle radii a, velocities in the reference inlet velocity U
 viscosity 1, so time is in a/U_ref and forces in mu a U_ref. Force scale F_h: the
 seed's F_h = 4 rho U^2 pi a^2 estimates the hydrodynamic force on a particle at the pore
 entrance in its FCM flow; its ratio to the Stokes drag of this drag-dominated model is
-the one number the seed leaves open. It is fixed (``force_scale``: F_h =
-0.065 x 6 pi mu a U_ref) from the seed's own sec. 4.3 statement, the only quantitative
+the one number the seed leaves open. It is fixed (``force_scale``, :meth:`PoreScene.f_h`: F_h =
+0.065 x 6 pi mu a U_ref in the Darcy flow, 0.0975 in the Stokes flow) from the seed's own sec. 4.3 statement, the only quantitative
 one: a single particle with F_pw = 30 F_h stops in front of the pore at U = 1 and passes
 at U = 1.5. With 0.065 the critical F_pw on the pore axis is 23.6 F_h at U = 1 and
 35.7 F_h at U = 1.5 (:func:`critical_wall_repulsion`), a critical normalised velocity
@@ -97,6 +97,19 @@ at 100 attached: 1 dendritic, 2.5 compact; calibration/pore_seed001.py). Time: a
 force-free particle from the injection slab reaches a wall at V_inj = 0.92 at the
 earliest (:func:`kinematic_first_capture`), the seed's first capture is at 0.45, so
 the seed's V_inj runs about twice as fast as U t / 20.16 a.
+
+Stokes flow (:mod:`foulingjax.dem.stokes`, the seed's own force-coupling method at the
+monopole level, on cells of a/2). Two uses:
+- ``stokes_grid`` > 0 (``--stokes-grid 0.5``): each deposit snapshot of a Darcy-coupled run
+  is also put in Stokes flow (resistance problem of seed 001 sec. 2.4, fixed particles
+  only), giving ``stokes_k_over_k0`` beside the Darcy ``k_over_k0``. Per particle, Stokes
+  flow charges 16-27x more than the Darcy coupling in open fluid, 7x at the pore walls
+  (:func:`single_particle_resistance`).
+- ``fluid = "stokes"`` (``--fluid stokes``): the particles move in that Stokes flow round
+  the deposit, solved again every ``stokes_every`` coupling blocks once the deposit grew,
+  and k/k0 is the Stokes one (piecewise constant between solves). The suspended particles
+  carry no force into the flow (no momentum coupling). Host SciPy, not differentiable;
+  about 2x the Darcy run's time.
 """
 
 from __future__ import annotations
@@ -116,6 +129,10 @@ from ..dem import darcy, forces
 __all__ = ["PoreScene", "CapController", "run_pore_clogging", "pore_walls", "coordination_numbers", "deposit_porosity",
            "deposit_regions", "empty_pore_flow", "kinematic_first_capture", "stokes_pore", "single_particle_resistance"]
 
+# F_h / (6 pi mu a U_ref) fitted to seed 001 sec. 4.3 in each fluid (PoreScene.f_h)
+FORCE_SCALE = {"darcy": 0.065, "stokes": 0.0975}
+
+
 @dataclass(frozen=True)
 class PoreScene:
     volume_fraction: float = 0.10        # phi_0 at the inlet
@@ -133,7 +150,7 @@ class PoreScene:
     pore_start: float = 20.16
     pore_length: float = 8.0
     hamaker_over_a: float = 1.0 / 125.0  # A_h / a in units of F_h
-    force_scale: float = 0.065           # F_h in units of the Stokes drag 6 pi mu a U_ref (see module doc)
+    force_scale: float = 0.0             # F_h in units of 6 pi mu a U_ref; 0: the value fitted to seed 001 sec. 4.3 for the fluid (module doc)
     vdw_range: float = 0.1
     debye_length: float = 4.0
     edl_range: float = 12.0
@@ -150,6 +167,19 @@ class PoreScene:
     momentum_coupling: bool = True       # suspended particles push on the fluid (see flow())
     inlet_barrier: bool = True           # particle-tight inlet plane (see run_pore_clogging)
     stokes_grid: float = 0.0             # > 0: also the deposit's Stokes k/k0 (FCM, cells of this size in a) at each snapshot
+    fluid: str = "darcy"                 # "darcy" (coupled, differentiable) or "stokes" (FCM flow round the deposit, host)
+    stokes_every: int = 10               # fluid = "stokes": coupling blocks between Stokes solves (if the deposit grew)
+
+    def f_h(self):
+        """F_h / (6 pi mu a U_ref) in use: ``force_scale``, or where it is 0 the value that
+        puts seed 001 sec. 4.3 in this fluid (a particle with F_pw = 30 F_h stops in front
+        of the pore at U = 1 and passes at U = 1.5; critical F_pw = 30 F_h at U = 1.25):
+        0.065 in the Darcy flow, 0.0975 in the Stokes flow (which peaks on the pore axis,
+        1.5x its mean in a slit, where the Darcy flow is plug flow: with 0.065 the critical
+        F_pw there is 36.3 F_h at U = 1 and 54.3 F_h at U = 1.5)."""
+        if self.force_scale:
+            return self.force_scale
+        return FORCE_SCALE[self.fluid]
 
     def validate(self):
         def need(name, ok, what):
@@ -173,9 +203,12 @@ class PoreScene:
         need("momentum_coupling", lambda v: isinstance(v, bool), "true or false")
         need("inlet_barrier", lambda v: isinstance(v, bool), "true or false")
         need("coupling_interval", lambda v: isinstance(v, int) and 1 <= v <= 10000, "an integer in [1, 1e4]")
-        need("force_scale", lambda v: fin(v) and 0 < v <= 100, "in (0, 100] (units of 6 pi mu a U_ref)")
+        need("force_scale", lambda v: fin(v) and 0 <= v <= 100, "0 (the fluid's fitted value) or in (0, 100] "
+             "(units of 6 pi mu a U_ref)")
         need("grid_spacing", lambda v: fin(v) and 0.25 <= v <= 4.0, "in [0.25, 4] (units of a)")
         need("stokes_grid", lambda v: fin(v) and (v == 0 or 0.25 <= v <= 1.0), "0 (off) or in [0.25, 1] (units of a)")
+        need("fluid", lambda v: v in ("darcy", "stokes"), "'darcy' or 'stokes'")
+        need("stokes_every", lambda v: isinstance(v, int) and 1 <= v <= 100000, "an integer in [1, 1e5]")
         # stability: a step may carry a particle at most ~0.05 a at the pore velocity
         need("adaptive_dt", lambda v: isinstance(v, bool), "True or False")
         need("cap_tolerance", lambda v: fin(v) and 0 < v < 1, "in (0, 1) (a share of particle-steps)")
@@ -199,7 +232,7 @@ def pore_walls(s: PoreScene):
 
 
 def _pair_force_fns(s: PoreScene):
-    fh = s.force_scale * 6.0 * math.pi  # F_h in scene units (mu = a = U_ref = 1)
+    fh = s.f_h() * 6.0 * math.pi  # F_h in scene units (mu = a = U_ref = 1)
     ham = s.hamaker_over_a * fh  # A_h (a = 1)
     kappa = 1.0 / s.debye_length
     # the van der Waals force saturates at the capture distance (its value there is kept
@@ -406,10 +439,33 @@ def run_pore_clogging(s: PoreScene, progress=None):
                                            radii=radii)
         return u, cond
 
+    # fluid = "stokes": the particles move in the Stokes flow round the deposit (FCM
+    # resistance problem, fixed particles only), on the Stokes grid's cell centres,
+    # solved again every stokes_every blocks once the deposit has grown; the suspended
+    # particles do not push on that flow (no momentum coupling). Host-side SciPy, not
+    # differentiable
+    stk = stokes_pore(s) if s.fluid == "stokes" else None
+    vgrid = grid
+    if stk is not None:
+        vgrid = darcy.DarcyGrid(stk.shape, (s.length, s.width, s.depth), axis=0, periodic=(False, True, True))
+        stk_dp0 = stk.pressure_drop(stk.solve(inlet_velocity=s.velocity)[3])
+        stk_forces = {}  # slot -> force of a fixed particle at the last solve (CG warm start)
+
+    def stokes_flow(pos, fixed_mask, dtype):
+        ids = np.nonzero(fixed_mask)[0]
+        if len(ids) == 0:
+            vel = stk.solve(inlet_velocity=s.velocity)[:3]
+            return jnp.asarray(stk.cell_velocity(vel, s.velocity), dtype), 1.0
+        x0 = np.array([stk_forces.get(int(i), np.zeros(3)) for i in ids])
+        F, p, vel, _ = stk.resistance(np.asarray(pos)[ids], a, inlet_velocity=s.velocity, x0=x0)
+        stk_forces.clear()
+        stk_forces.update({int(i): f for i, f in zip(ids, F)})
+        return jnp.asarray(stk.cell_velocity(vel, s.velocity), dtype), stk_dp0 / stk.pressure_drop(p)
+
     def fluid_velocity(x, ugrid):
         inside = (x[:, 0] >= 0) & (x[:, 0] <= s.length)
         u = darcy.interpolate_velocity(ugrid, jnp.clip(x, 0.0, jnp.asarray(
-            [s.length, s.width, s.depth])[None, :]), grid)
+            [s.length, s.width, s.depth])[None, :]), vgrid)
         return jnp.where(inside[:, None], u, jnp.asarray([s.velocity, 0.0, 0.0])[None, :])
 
     law = dem.ContactLaw("hooke", stiffness=1e3, restitution=1.0)
@@ -437,6 +493,9 @@ def run_pore_clogging(s: PoreScene, progress=None):
     active = jnp.zeros(n, bool)
     fixed = jnp.zeros(n, bool)
     u0, q0 = flow(pos0, fixed, active, jnp.zeros_like(pos0))
+    if stk is not None:
+        u0, _ = stokes_flow(pos0, np.zeros(n, bool), pos0.dtype)
+    stk_n_fixed, stk_blocks = 0, 0
     st = dem.init_state(pos0, nbrs, len(walls), active=active, fixed=fixed, fluid=u0)
     ctl = CapController(s.cap_tolerance) if s.adaptive_dt else None
     scale = 1.0
@@ -530,10 +589,17 @@ def run_pore_clogging(s: PoreScene, progress=None):
             st = st._replace(dt_scale=jnp.asarray(scale, st.position.dtype))
         t += block * dt_now
         # two-way coupling: the flow sees the deposit
-        u, q = flow(st.position, st.fixed & st.active, st.active & ~st.fixed, st.velocity)
-        st = st._replace(fluid=u)
-        k_rel = float(q / q0)
+        if stk is None:
+            u, q = flow(st.position, st.fixed & st.active, st.active & ~st.fixed, st.velocity)
+            st = st._replace(fluid=u)
+            k_rel = float(q / q0)
         fixed_np = np.asarray(st.fixed & st.active)
+        if stk is not None:
+            stk_blocks += 1
+            if stk_blocks >= s.stokes_every and int(fixed_np.sum()) != stk_n_fixed:
+                u, k_rel = stokes_flow(st.position, fixed_np, st.position.dtype)
+                st = st._replace(fluid=u)
+                stk_n_fixed, stk_blocks = int(fixed_np.sum()), 0
         series["v_inj"].append(s.velocity * t / L_ref)
         series["n_attached"].append(int(fixed_np.sum()))
         series["k_over_k0"].append(k_rel)
@@ -748,7 +814,13 @@ def _flow_grid(s: PoreScene):
 
 def empty_pore_flow(s: PoreScene):
     """(grid, interstitial velocity on it) of the particle-free pore at the inlet velocity
-    U: the Darcy solve of the obstacles alone, as a single particle sees it."""
+    U: the Darcy solve of the obstacles alone, as a single particle sees it; with
+    ``s.fluid == "stokes"`` the Stokes solve (no-slip obstacles) on its own grid."""
+    if s.fluid == "stokes":
+        stk = stokes_pore(s)
+        vel = stk.solve(inlet_velocity=s.velocity)[:3]
+        grid = darcy.DarcyGrid(stk.shape, (s.length, s.width, s.depth), axis=0, periodic=(False, True, True))
+        return grid, jnp.asarray(stk.cell_velocity(vel, s.velocity))
     grid, obstacle = _flow_grid(s)
     perm = jnp.where(obstacle > 0.99, 1e-8, darcy.cell_permeability(obstacle, 2.0, 1.0))
     r = darcy.darcy_solve(perm, grid, tol=1e-8)
@@ -760,7 +832,7 @@ def kinematic_first_capture(s: PoreScene, n_lines=400, x0=3.0, dt=0.01):
     """The earliest V_inj = U t / pore_start at which a force-free particle released at
     x0 (default: the downstream edge of the injection slab [a, 3a]) on one of ``n_lines``
     evenly spaced y reaches a wall (gap < ``capture_gap``), carried by the particle-free
-    Darcy flow (:func:`empty_pore_flow`; the flow does not vary in z); and the share of
+    flow (:func:`empty_pore_flow`, Darcy or Stokes; it does not vary in z); and the share of
     those lines that end on a wall. The first capture of a dilute adhesive run cannot come
     much earlier: it is the transit along the fastest trajectory that ends on the
     obstacles (near a pore corner). Forward Euler on the interpolated velocity."""
