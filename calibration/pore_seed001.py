@@ -177,8 +177,9 @@ def main(argv=None):
     from foulingjax.scenes.pore_clogging import PoreScene, kinematic_first_capture
 
     st = read_statements()
-    v_kin, share = kinematic_first_capture(PoreScene())
-    v_kin_1, _ = kinematic_first_capture(PoreScene(), x0=1.0)
+    # the transit in the flow the particles move in (Stokes: 1.10, Darcy: 0.92)
+    v_kin, share = kinematic_first_capture(PoreScene(fluid=a.fluid))
+    v_kin_1, _ = kinematic_first_capture(PoreScene(fluid=a.fluid), x0=1.0)
     c = v_kin / st["first_capture"]["value"]
     print(json.dumps({"kinematic_first_capture_from_3a": v_kin, "from_1a": v_kin_1, "share_of_lines_on_walls": share,
                       "time_factor_c": c}), flush=True)
