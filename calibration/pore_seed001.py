@@ -24,6 +24,7 @@ that column and the seed is the deposit (how many, where), not the fluid model.
     python calibration/pore_seed001.py --seeds 0,1,2 --cases adhesive
     python calibration/pore_seed001.py --json-out seed001_compare.json
     python calibration/pore_seed001.py --fluid stokes  # particles in the Stokes flow round the deposit
+    python calibration/pore_seed001.py --per-particle  # one attached particle: Darcy vs Stokes resistance
 
 Prints one JSON line per case as it finishes, then a markdown table.
 """
@@ -161,16 +162,41 @@ def compare(st, runs, c):
     return rows
 
 
+# one attached particle at a time, for the per-particle resistance (--per-particle):
+# name, centre (x, y, z) in a; the pore axis is y = 12.48, its walls y = 8.48 / 16.48
+PLACES = [("upstream, x = 8", (8.0, 12.48, 5.0)), ("upstream, x = 14", (14.0, 12.48, 5.0)),
+          ("on an obstacle face, away from the pore", (19.14, 4.0, 5.0)),
+          ("at a pore corner", (19.14, 17.2, 5.0)), ("pore mouth, on the axis", (18.5, 12.48, 5.0)),
+          ("on a pore wall at the entrance", (21.0, 15.46, 5.0)), ("pore centre", (24.16, 12.48, 5.0)),
+          ("on a pore wall, mid-pore", (24.16, 15.46, 5.0))]
+
+
+def per_particle():
+    """k0/k - 1 of one attached particle at each of PLACES: Darcy (the coupled runs) and
+    Stokes (FCM resistance problem, cells of a/2)."""
+    from foulingjax.scenes.pore_clogging import PoreScene, single_particle_resistance
+
+    print("| where | Darcy k0/k - 1 | Stokes k0/k - 1 | Stokes / Darcy |")
+    print("| --- | --- | --- | --- |")
+    for name, c in PLACES:
+        d, st = single_particle_resistance(PoreScene(), c)
+        print(f"| {name} | {d:.2e} | {st:.2e} | {st / d:.1f} |", flush=True)
+
+
 def main(argv=None):
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--seeds", default="0", help="comma list of random draws (default 0)")
     p.add_argument("--cases", default="adhesive,repulsive", help="adhesive, repulsive or both (default)")
     p.add_argument("--json-out", default=None, help="write every run's series and the table here")
+    p.add_argument("--per-particle", action="store_true",
+                   help="only the resistance of one attached particle at a few places, Darcy vs Stokes (~30 s)")
     p.add_argument("--fluid", choices=("darcy", "stokes"), default="darcy",
                    help="fluid the particles move in (PoreScene.fluid; default darcy)")
     p.add_argument("--stokes-grid", type=float, default=0.5,
                    help="cell size (a) of the Stokes (FCM) resistance of each deposit snapshot; 0: off")
     a = p.parse_args(argv)
+    if a.per_particle:
+        return per_particle()
     import jax
 
     jax.config.update("jax_enable_x64", False)
