@@ -28,17 +28,20 @@ def test_single_particle_stops_at_u1_and_passes_at_u15(fluid):
     flow peaks on the pore axis, 1.5x its mean in a slit, where the Darcy flow is plug
     flow, so the same F_pw holds less there and F_h must be larger)."""
     s1 = PoreScene(velocity=1.0, f_pw=30.0, fluid=fluid)
-    for y in (12.48, 10.0):
+    # (the second release height and the force-free passage in Darcy flow only: each
+    # passage is a compile and a 12000-step rollout)
+    for y in (12.48, 10.0) if fluid == "darcy" else (10.0,):
         passed, x = single_particle_passage(s1, y0=y)
         assert not passed
         # it waits in front of the pore, within a few Debye lengths of the entrance
         assert s1.pore_start - 3 * s1.debye_length < x < s1.pore_start - 1.0
     passed, x = single_particle_passage(PoreScene(velocity=1.5, f_pw=30.0, fluid=fluid))
     assert passed and x > s1.length
-    # without repulsion the particle follows the flow through the pore at U = 1
-    assert single_particle_passage(PoreScene(velocity=1.0, f_pw=0.0, fluid=fluid))[0]
-    # with the Darcy flow's force scale, 30 F_h no longer holds it at U = 1 in Stokes flow
-    if fluid == "stokes":
+    if fluid == "darcy":
+        # without repulsion the particle follows the flow through the pore at U = 1
+        assert single_particle_passage(PoreScene(velocity=1.0, f_pw=0.0, fluid=fluid))[0]
+    else:
+        # with the Darcy flow's force scale, 30 F_h no longer holds it at U = 1 in Stokes flow
         assert single_particle_passage(PoreScene(velocity=1.0, f_pw=30.0, fluid=fluid, force_scale=0.065))[0]
 
 

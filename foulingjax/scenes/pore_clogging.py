@@ -117,7 +117,7 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import asdict, dataclass
-from functools import partial
+from functools import lru_cache, partial
 
 import jax
 import jax.numpy as jnp
@@ -686,10 +686,20 @@ def run_pore_clogging(s: PoreScene, progress=None):
 
 def stokes_pore(s: PoreScene, cell=None):
     """The empty seed 001 pore as a :class:`foulingjax.dem.stokes.StokesChannel` with
-    cells of about ``cell`` (default ``s.stokes_grid``, else 0.5) particle radii."""
+    cells of about ``cell`` (default ``s.stokes_grid``, else 0.5) particle radii. The
+    channel is read-only once built, so one per geometry is kept (its SuperLU
+    factorisation, 2.5 s on the default pore, is then paid once per process: a
+    bisection on the single-particle passage or a series of runs reuses it)."""
+    h = cell or s.stokes_grid or 0.5
+    return _stokes_channel(s.length, s.width, s.depth, s.pore_width, s.pore_start, s.pore_length, float(h))
+
+
+@lru_cache(maxsize=4)
+def _stokes_channel(length, width, depth, pore_width, pore_start, pore_length, h):
     from ..dem.stokes import StokesChannel
 
-    h = cell or s.stokes_grid or 0.5
+    s = PoreScene(length=length, width=width, depth=depth, pore_width=pore_width, pore_start=pore_start,
+                  pore_length=pore_length)
     x0, x1, half = s.pore_start, s.pore_start + s.pore_length, 0.5 * s.pore_width
 
     def solid(x, y):
