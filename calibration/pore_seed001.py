@@ -24,6 +24,7 @@ that column and the seed is the deposit (how many, where), not the fluid model.
     python calibration/pore_seed001.py --seeds 0,1,2 --cases adhesive
     python calibration/pore_seed001.py --json-out seed001_compare.json
     python calibration/pore_seed001.py --fluid stokes  # particles in the Stokes flow round the deposit
+    python calibration/pore_seed001.py --fluid stokes --seeds 1,2 --phi 0.1 --f 0,10  # two more draws, 10 %
     python calibration/pore_seed001.py --per-particle  # one attached particle: Darcy vs Stokes resistance
 
 Prints one JSON line per case as it finishes, then a markdown table.
@@ -194,6 +195,8 @@ def main(argv=None):
                    help="fluid the particles move in (PoreScene.fluid; default darcy)")
     p.add_argument("--stokes-grid", type=float, default=0.5,
                    help="cell size (a) of the Stokes (FCM) resistance of each deposit snapshot; 0: off")
+    p.add_argument("--phi", default=None, help="comma list: only the cases at these phi_0 (e.g. 0.1)")
+    p.add_argument("--f", default=None, help="comma list: only the cases at these F_pp = F_pw in F_h (e.g. 0,10)")
     a = p.parse_args(argv)
     if a.per_particle:
         return per_particle()
@@ -212,6 +215,9 @@ def main(argv=None):
     runs = []
     for case in a.cases.split(","):
         for phi, f, v_max, snaps in CASES[case.strip()]:
+            if (a.phi and phi not in [float(x) for x in a.phi.split(",")]) or (
+                    a.f and f not in [float(x) for x in a.f.split(",")]):
+                continue
             for seed in (int(x) for x in a.seeds.split(",")):
                 r = run_case(phi, f, v_max, seed, snaps, a.stokes_grid, a.fluid)
                 runs.append(r)
