@@ -1242,9 +1242,11 @@ def build_parser():
                          description="Colloids injected at a volume fraction flow towards a pore (seed 001: "
                                      "40.32a x 24.96a x 10.24a, pore/particle 4, periodic across), with the seed "
                                      "001 DLVO forces (repulsion F_pp, F_pw in units of the seed's force scale F_h, "
-                                     "here 0.065 x 6 pi mu a U_ref from the seed's sec. 4.3 critical velocity), "
+                                     "here 0.065 (Darcy) or 0.0975 (--fluid stokes) x 6 pi mu a U_ref from the "
+                                     "seed's sec. 4.3 critical velocity), "
                                      "irreversible adhesion on contact, overdamped DEM on jax-md neighbour lists "
-                                     "and a two-way coupled Darcy/Kozeny-Carman fluid. Writes HDF5 time series "
+                                     "and a two-way coupled Darcy/Kozeny-Carman fluid (or, with --fluid stokes, "
+                                     "the Stokes flow round the deposit). Writes HDF5 time series "
                                      "(v_inj, n_attached, k_over_k0, additional resistance, coordination numbers, "
                                      "porosity, snapshots) and a PNG. Units: particle radius a, inlet velocity "
                                      "U_ref.")
