@@ -28,7 +28,7 @@ def test_single_particle_stops_at_u1_and_passes_at_u15(fluid):
     flow peaks on the pore axis, 1.5x its mean in a slit, where the Darcy flow is plug
     flow, so the same F_pw holds less there and F_h must be larger)."""
     s1 = PoreScene(velocity=1.0, f_pw=30.0, fluid=fluid)
-    # (the second release height and the force-free passage in Darcy flow only: each
+    # (the on-axis release and the force-free passage in Darcy flow only: each
     # passage is a compile and a 12000-step rollout)
     for y in (12.48, 10.0) if fluid == "darcy" else (10.0,):
         passed, x = single_particle_passage(s1, y0=y)

@@ -698,15 +698,13 @@ def stokes_pore(s: PoreScene, cell=None):
 def _stokes_channel(length, width, depth, pore_width, pore_start, pore_length, h):
     from ..dem.stokes import StokesChannel
 
-    s = PoreScene(length=length, width=width, depth=depth, pore_width=pore_width, pore_start=pore_start,
-                  pore_length=pore_length)
-    x0, x1, half = s.pore_start, s.pore_start + s.pore_length, 0.5 * s.pore_width
+    x0, x1, half = pore_start, pore_start + pore_length, 0.5 * pore_width
 
     def solid(x, y):
-        return (x >= x0) & (x <= x1) & (np.abs(np.mod(y, s.width) - 0.5 * s.width) >= half)
+        return (x >= x0) & (x <= x1) & (np.abs(np.mod(y, width) - 0.5 * width) >= half)
 
-    shape = tuple(max(8, int(round(L / h))) for L in (s.length, s.width, s.depth))
-    return StokesChannel(shape, (s.length, s.width, s.depth), solid)
+    shape = tuple(max(8, int(round(L / h))) for L in (length, width, depth))
+    return StokesChannel(shape, (length, width, depth), solid)
 
 
 def _stokes_diagnostic(s, snaps, snap_fixed, snap_v, pos, fixed, v_end, deposit_at):
