@@ -36,7 +36,9 @@ stays suppressed up to V_inj ~ 2; in some draws capture then picks up, as in the
 capture above a critical volume, but whether and how much depends on the draw. What it
 does not reproduce: the repulsion does not delay the *first* capture (the slab's front,
 driven ahead of the fluid, reaches the obstacle faces at V_inj ~ 0.3). The denser 30 F_h
-deposits of step-limited runs are an artefact of the cap.
+deposits of step-limited runs are an artefact of the cap. Denser repulsive deposits do
+appear with ``fluid = "stokes"`` at 10 F_h, in two of three draws, where a jammed plug is
+captured at once (mean coordination 2.86 / 3.09 against 1.92-1.97 adhesive; README).
 
 Units: lengths in particle radii a, velocities in the reference inlet velocity U_ref,
 viscosity 1, so time is in a/U_ref and forces in mu a U_ref. Force scale F_h: the
