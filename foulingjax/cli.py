@@ -1037,6 +1037,7 @@ def cmd_run_pore_clogging(a):
     scene = _load_scene(a, PoreScene, ("volume_fraction", "f_pp", "f_pw", "velocity", "n_max", "seed",
                                        "v_inj_max", "k_stop", "capture_gap", "dt", "grid_spacing",
                                        "coupling_interval", "snapshots", "pore_width", "debye_length",
+                                       "edl_range", "edl_shift", "force_scale",
                                        "coordination_at", "injection_distance", "inlet_barrier",
                                        "adaptive_dt", "cap_tolerance", "stokes_grid", "fluid",
                                        "stokes_every"),
@@ -1286,7 +1287,18 @@ def build_parser():
     rp.add_argument("--snapshots", type=int, default=None, help="position snapshots stored (default 6)")
     rp.add_argument("--pore-width", type=float, default=None, help="pore width in a (default 8: pore/particle 4)")
     rp.add_argument("--debye-length", type=float, default=None,
-                    help="Debye length in a (default 4: the seed's interaction distance 4a)")
+                    help="Debye length in a (default 4: the seed's interaction distance 4a). With another "
+                         "EDL law (--debye-length, --edl-range, --edl-shift) and no --force-scale, F_h is "
+                         "refitted to seed 001 sec. 4.3 first (critical F_pw 30 F_h at U = 1.25; ~15 s)")
+    rp.add_argument("--edl-range", type=float, default=None,
+                    help="gap in a beyond which the EDL force is cut (default 12: 5 %% of its contact value "
+                         "at the 4 a Debye length)")
+    rp.add_argument("--edl-shift", dest="edl_shift", action="store_const", const=True, default=None,
+                    help="shift the EDL force by its value at --edl-range so that it vanishes there "
+                         "continuously (e.g. --edl-range 4 --edl-shift: the seed's 'force vanishes beyond 4a')")
+    rp.add_argument("--force-scale", type=float, default=None,
+                    help="F_h in units of 6 pi mu a U_ref (default 0: fitted to seed 001 sec. 4.3 for the "
+                         "fluid and EDL law)")
     rp.add_argument("--coordination-at", type=int, default=None,
                     help="also report the coordination histogram when this many particles are attached "
                          "(default 100, as seed 001 figs 9-10)")

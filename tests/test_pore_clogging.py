@@ -187,7 +187,8 @@ def test_cli_pore_clogging_json_contract(tmp_path):
     assert (tmp_path / "p.h5").exists() and (tmp_path / "p.png").exists()
     for bad_kw, name in ((dict(inlet_barrier="no"), "inlet_barrier"), (dict(momentum_coupling=1), "momentum_coupling"),
                          (dict(injection_distance=1.5), "injection_distance"), (dict(adaptive_dt=1), "adaptive_dt"),
-                         (dict(cap_tolerance=0.0), "cap_tolerance")):
+                         (dict(cap_tolerance=0.0), "cap_tolerance"), (dict(debye_length=0.0), "debye_length"),
+                         (dict(edl_range=0.05), "edl_range"), (dict(edl_shift="yes"), "edl_shift")):
         with pytest.raises(ValueError, match=name):
             PoreScene(**bad_kw).validate()
     bad = subprocess.run([sys.executable, "-m", "foulingjax.cli", "run", "pore-clogging", "--volume-fraction",
@@ -235,3 +236,49 @@ def test_stokes_coupled_run_only_loses_permeability_as_the_deposit_grows():
     assert np.all(np.diff(n) >= 0)
     with pytest.raises(ValueError, match="fluid"):
         PoreScene(fluid="brinkman").validate()
+
+
+def test_shifted_edl_cut_is_the_seed_force_less_its_value_at_the_cut():
+    """edl_shift: the seed 001 EDL force (eqs 11 and 13: 4 pi eps psi^2 kappa a / (1 +
+    e^{kappa h}) between spheres, twice that at a wall; eps psi^2 = F_pp F_h) less its
+    value at the cut-off gap, so the force goes to zero continuously there; the van der
+    Waals and non-overlap parts are unchanged. Computed here from the formula with the
+    scene's own F_h."""
+    import math
+
+    from foulingjax.scenes.pore_clogging import _pair_force_fns
+
+    f, lam, cut, fs = 10.0, 4.0, 4.0, 0.2
+    plain = PoreScene(f_pp=f, f_pw=f, debye_length=lam, edl_range=cut, force_scale=fs)
+    shifted = PoreScene(f_pp=f, f_pw=f, debye_length=lam, edl_range=cut, edl_shift=True, force_scale=fs)
+    p0, w0, r0 = _pair_force_fns(plain)
+    p1, w1, r1 = _pair_force_fns(shifted)
+    assert r0 == r1 == cut
+    fh = fs * 6 * math.pi
+    edl_pp = lambda h: 4 * math.pi * f * fh / lam / (1 + math.exp(h / lam))  # noqa: E731
+    h = np.array([0.05, 0.5, 1.0, 2.0, 3.0, 3.99])
+    one = np.ones_like(h)
+    np.testing.assert_allclose(np.asarray(p0(h, one, one)) - np.asarray(p1(h, one, one)), edl_pp(cut), rtol=1e-5)
+    np.testing.assert_allclose(np.asarray(w0(h, one)) - np.asarray(w1(h, one)), 2 * edl_pp(cut), rtol=1e-5)
+    # beyond the van der Waals range the plain force is the EDL alone (a wrong kappa, a
+    # or factor 2 shows here), and the shifted one vanishes at the cut
+    far = h > 0.2
+    np.testing.assert_allclose(np.asarray(p0(h, one, one))[far], [edl_pp(x) for x in h[far]], rtol=1e-4)
+    assert abs(float(p1(np.array([cut - 1e-4]), one[:1], one[:1])[0])) < 1e-4 * edl_pp(0.0)
+    assert abs(float(w1(np.array([cut - 1e-4]), one[:1])[0])) < 2e-4 * edl_pp(0.0)
+
+
+def test_refitted_force_scale_puts_seed001_sec43_at_another_debye_length():
+    """With a Debye length of 2 a (cut at 6 a) F_h is refitted (force_scale = 0) so that
+    the seed's single particle with F_pw = 30 F_h again stops in front of the pore at
+    U = 1 and passes at U = 1.5, which the 4 a law's scale (0.065) gets wrong at 2 a: the
+    shorter-ranged force holds less and the particle passes at U = 1."""
+    from foulingjax.scenes.pore_clogging import fitted_force_scale
+
+    law = dict(debye_length=2.0, edl_range=6.0, f_pw=30.0)
+    fs = PoreScene(**law).f_h()
+    assert fs == pytest.approx(fitted_force_scale(PoreScene(**law)))
+    assert 0.07 < fs < 0.2
+    assert not single_particle_passage(PoreScene(**law, velocity=1.0))[0]
+    assert single_particle_passage(PoreScene(**law, velocity=1.5))[0]
+    assert single_particle_passage(PoreScene(**law, velocity=1.0, force_scale=0.065))[0]

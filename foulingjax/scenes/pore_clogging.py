@@ -129,10 +129,13 @@ from .. import dem
 from ..dem import darcy, forces
 
 __all__ = ["PoreScene", "CapController", "run_pore_clogging", "pore_walls", "coordination_numbers", "deposit_porosity",
-           "deposit_regions", "empty_pore_flow", "kinematic_first_capture", "stokes_pore", "single_particle_resistance"]
+           "deposit_regions", "empty_pore_flow", "kinematic_first_capture", "stokes_pore", "single_particle_resistance",
+           "fitted_force_scale"]
 
 # F_h / (6 pi mu a U_ref) fitted to seed 001 sec. 4.3 in each fluid (PoreScene.f_h)
 FORCE_SCALE = {"darcy": 0.065, "stokes": 0.0975}
+# the EDL law those two were fitted with: (debye_length, edl_range, edl_shift)
+DEFAULT_EDL = (4.0, 12.0, False)
 
 
 @dataclass(frozen=True)
@@ -155,7 +158,8 @@ class PoreScene:
     force_scale: float = 0.0             # F_h in units of 6 pi mu a U_ref; 0: the value fitted to seed 001 sec. 4.3 for the fluid (module doc)
     vdw_range: float = 0.1
     debye_length: float = 4.0
-    edl_range: float = 12.0
+    edl_range: float = 12.0              # gap (a) beyond which the EDL force is cut
+    edl_shift: bool = False              # subtract the EDL force at edl_range so it vanishes there continuously
     capture_gap: float = 0.02
     dt: float = 0.01                     # time step (with adaptive_dt: the largest one)
     adaptive_dt: bool = True             # halve the step where the 0.05 a displacement cap binds
@@ -178,10 +182,14 @@ class PoreScene:
         of the pore at U = 1 and passes at U = 1.5; critical F_pw = 30 F_h at U = 1.25):
         0.065 in the Darcy flow, 0.0975 in the Stokes flow (which peaks on the pore axis,
         1.5x its mean in a slit, where the Darcy flow is plug flow: with 0.065 the critical
-        F_pw there is 36.3 F_h at U = 1 and 54.3 F_h at U = 1.5)."""
+        F_pw there is 36.3 F_h at U = 1 and 54.3 F_h at U = 1.5). With another EDL law
+        (``debye_length``, ``edl_range``, ``edl_shift``) the same statement is refitted
+        (:func:`fitted_force_scale`, a bisection of ~10 single-particle runs, cached)."""
         if self.force_scale:
             return self.force_scale
-        return FORCE_SCALE[self.fluid]
+        if (self.debye_length, self.edl_range, self.edl_shift) == DEFAULT_EDL:
+            return FORCE_SCALE[self.fluid]
+        return fitted_force_scale(self)
 
     def validate(self):
         def need(name, ok, what):
@@ -213,6 +221,9 @@ class PoreScene:
         need("stokes_every", lambda v: isinstance(v, int) and 1 <= v <= 100000, "an integer in [1, 1e5]")
         # stability: a step may carry a particle at most ~0.05 a at the pore velocity
         need("adaptive_dt", lambda v: isinstance(v, bool), "True or False")
+        need("debye_length", lambda v: fin(v) and 0.01 <= v <= 100, "in [0.01, 100] (units of a)")
+        need("edl_range", lambda v: fin(v) and self.vdw_range <= v <= 100, "in [vdw_range, 100] (units of a)")
+        need("edl_shift", lambda v: isinstance(v, bool), "true or false")
         need("cap_tolerance", lambda v: fin(v) and 0 < v < 1, "in (0, 1) (a share of particle-steps)")
         u_pore = self.velocity * self.width / self.pore_width
         if not (fin(self.dt) and self.dt > 0):
@@ -245,6 +256,16 @@ def _pair_force_fns(s: PoreScene):
     pair = forces.seed001_pair_force(ham, s.f_pp * fh, kappa, **common)
     wall = forces.seed001_wall_force(ham, s.f_pw * fh, kappa, **common)
     rng = s.edl_range if (s.f_pp > 0 or s.f_pw > 0) else s.vdw_range
+    if s.edl_shift and (s.f_pp > 0 or s.f_pw > 0):
+        # shifted-force cut: the EDL force minus its value at the cut-off gap, so that the
+        # force goes to zero continuously there (the engine drops it beyond ``range``);
+        # the van der Waals and non-overlap parts are far shorter ranged and left as they are
+        pair_edl = forces.seed001_pair_force(0.0, s.f_pp * fh, kappa, h_floor=1e-3)
+        wall_edl = forces.seed001_wall_force(0.0, s.f_pw * fh, kappa, h_floor=1e-3)
+        cut = jnp.asarray(s.edl_range)
+        pair0, wall0 = pair, wall
+        pair = lambda h, ri, rj: pair0(h, ri, rj) - pair_edl(cut, ri, rj)  # noqa: E731
+        wall = lambda h, ri: wall0(h, ri) - wall_edl(cut, ri)  # noqa: E731
     return pair, wall, max(rng, s.vdw_range)
 
 
@@ -676,6 +697,8 @@ def run_pore_clogging(s: PoreScene, progress=None):
         "dt_min": float(min(series["dt"])) if series["dt"] else s.dt,
         "wall_time_s": time.perf_counter() - t0,
         "scene": {k: v for k, v in asdict(s).items()},
+        # F_h / (6 pi mu a U_ref) in use (force_scale, or the fitted value where it is 0)
+        "force_scale_used": float(s.f_h()),
     })
     if s.stokes_grid > 0:
         out.update(_stokes_diagnostic(s, snaps, snap_fixed, snap_v, pos, fixed_np, out["v_inj"][-1] if len(v) else 0.0,
@@ -901,6 +924,35 @@ def _single(s, pos0, t_max):
     st = run(st)
     x = float(st.position[0, 0])
     return bool(x > s.pore_start + s.pore_length + 1.0 and not bool(st.fixed[0])), x
+
+
+def fitted_force_scale(s: PoreScene, u_mid=1.25, f_target=30.0, base=0.065):
+    """F_h / (6 pi mu a U_ref) that puts seed 001 sec. 4.3 in the scene's fluid with its
+    EDL law: the critical F_pw on the pore axis at U = ``u_mid`` (between the seed's stop
+    at U = 1 and pass at 1.5) equals ``f_target`` F_h. Every non-hydrodynamic force of the
+    scene (van der Waals A_h = F_h a / 125, the EDL prefactor F_pw F_h, the non-overlap
+    F0 = F_h) is proportional to F_h and the drag is not, so the critical F_pw times F_h
+    is a constant of the flow and the EDL law: one bisection at ``base`` fixes it
+    (critical F_pw (base) x base / f_target). Cached per fluid, EDL law and geometry."""
+    keep = {k: v for k, v in asdict(s).items() if k in _FIT_FIELDS}
+    return _fitted_force_scale(tuple(sorted(keep.items())), float(u_mid), float(f_target), float(base))
+
+
+# the scene fields a single-particle passage depends on (the fit's cache key)
+_FIT_FIELDS = ("length", "width", "depth", "pore_width", "pore_start", "pore_length", "hamaker_over_a", "vdw_range",
+               "debye_length", "edl_range", "edl_shift", "capture_gap", "dt", "grid_spacing", "fluid")
+
+
+@lru_cache(maxsize=16)
+def _fitted_force_scale(key, u_mid, f_target, base):
+    s = PoreScene(**dict(key), velocity=u_mid, force_scale=base).validate()
+    hi = 200.0
+    while single_particle_passage(PoreScene(**{**asdict(s), "f_pw": hi}))[0]:
+        hi *= 2.0
+        if hi > 1e5:
+            raise ValueError(f"no F_pw up to 1e5 F_h stops a particle at U = {u_mid} with debye_length = "
+                             f"{s.debye_length}, edl_range = {s.edl_range}: the fit of the force scale fails")
+    return critical_wall_repulsion(s, hi=hi, iters=12) * base / f_target
 
 
 def critical_wall_repulsion(s: PoreScene, lo=0.0, hi=None, iters=10):
