@@ -189,7 +189,7 @@ def cmd_dlvo(a):
         _plot_dlvo(a.plot, out, samples)
         out["plot"] = a.plot
     if a.json:
-        print(json.dumps(out))
+        print(json.dumps(_strict_json(out)))
     else:
         _print_dlvo(out)
     return 0
@@ -277,7 +277,7 @@ def cmd_bench_roughness(a):
     res = run_roughness_bench(realizations=a.realizations, points=a.points, repeat=a.repeat,
                               numpy_realizations=a.numpy_realizations, seed=a.seed)
     if a.json:
-        print(json.dumps(res))
+        print(json.dumps(_strict_json(res)))
     else:
         for k, v in res.items():
             print(f"  {k:28s} {v}")
@@ -291,7 +291,7 @@ def cmd_bench_calibration(a):
 
     res = run_calibration_bench(repeat=a.repeat, demo_fit=not a.no_demo_fit)
     if a.json:
-        print(json.dumps(res))
+        print(json.dumps(_strict_json(res)))
     else:
         for k, v in res.items():
             print(f"  {k:28s} {v}")
@@ -304,7 +304,7 @@ def _emit_bench_json(a, res):
         with open(a.out_json, "w") as fh:
             json.dump(res, fh, indent=1)
     if a.json:
-        print(json.dumps(res))
+        print(json.dumps(_strict_json(res)))
     return a.json
 
 
@@ -469,7 +469,7 @@ def cmd_fit(a):
         summary["truth"] = truth
         summary["truth_inside_2sigma"] = bool(tree["truth_inside_2sigma"])
     if a.json:
-        print(json.dumps(summary))
+        print(json.dumps(_strict_json(summary)))
     else:
         print(f"fit {tree['name']}: reduced chi2 = {tree['reduced_chi2']:.3g} "
               f"({_fit_status(tree)})")
@@ -543,7 +543,7 @@ def _fit_resuspension(a):
                "hamaker_J": tree["hamaker_J"], "seed000_values": tree.get("seed000_values", {}),
                "chi2_per_reweighting_round": tree.get("chi2_per_reweighting_round", [])}
     if a.json:
-        print(json.dumps(summary))
+        print(json.dumps(_strict_json(summary)))
     else:
         print(f"fit {tree['name']}: reduced chi2 = {tree['reduced_chi2']:.3g} "
               f"({_fit_status(tree)})")
@@ -598,7 +598,7 @@ def cmd_predict(a):
         except ValueError as e:
             raise UsageError(f"{a.conditions}: line {i}: {e}") from None
     recs = predict_records(problem, jnp.asarray(r["z"]), r["cov_z"], conds)
-    print(json.dumps(recs))
+    print(json.dumps(_strict_json(recs)))
     return 0
 
 
@@ -636,7 +636,7 @@ def _predict_resuspension(a, r):
         text += "\n[predict]\nparticle_diameter_um = [" + ", ".join(f"{x!r}" for x in extra) + "]\n"
     problem = load_resuspension_problem(r["config_path"], text=text)
     recs = resuspension_predict(problem, jnp.asarray(r["z"]), r["cov_z"], d, u)
-    print(json.dumps(recs))
+    print(json.dumps(_strict_json(recs)))
     return 0
 
 
@@ -824,13 +824,13 @@ def cmd_run_resuspension(a):
         fig.savefig(a.plot, dpi=120)
         plt.close(fig)
     if a.json:
-        print(json.dumps({"friction_velocity_m_s": u.tolist(), "fraction_remaining": frac.tolist(),
+        print(json.dumps(_strict_json({"friction_velocity_m_s": u.tolist(), "fraction_remaining": frac.tolist(),
                           "fraction_remaining_smooth_surface": frac_s.tolist(),
                           "u_star_half_m_s": half, "hamaker_J": scene.hamaker_J,
                           "adhesion_statistics": adhesion_stats,
                           "exposure_time_s": scene.exposure_time, "result_file": a.out,
                           "plot": a.plot or None, "wall_time_s": wall,
-                          "scene": {k: (None if v == "None" else v) for k, v in scene_d.items()}}))
+                          "scene": {k: (None if v == "None" else v) for k, v in scene_d.items()}})))
     else:
         print(f"resuspension: d = {scene.particle_diameter:.3g} m, exposure {scene.exposure_time:g} s, "
               f"A = {scene.hamaker_J:.3g} J, roughness "
@@ -962,11 +962,11 @@ def cmd_run_column(a):
         fig.savefig(a.plot, dpi=120)
         plt.close(fig)
     if a.json:
-        print(json.dumps({k: res[k] for k in ("ionic_strength_mM", "eta0", "alpha", "c_c0_plateau",
+        print(json.dumps(_strict_json({k: res[k] for k in ("ionic_strength_mM", "eta0", "alpha", "c_c0_plateau",
                                               "alpha_smooth", "c_c0_plateau_smooth", "barrier_smooth_kT",
                                               "zeta_colloid_mV", "zeta_collector_mV", "eta_D", "eta_I",
                                               "eta_G", "conditions", "wall_time_s")}
-                         | {"result_file": a.out, "plot": a.plot or None}))
+                         | {"result_file": a.out, "plot": a.plot or None})))
     else:
         print(f"column: d_p = {scene.colloid_diameter:.3g} m, d_c = {scene.collector_diameter:.3g} m, "
               f"porosity {scene.porosity}, v = {scene.velocity} m/day, L = {scene.length} m; eta0 = "
@@ -1018,7 +1018,7 @@ def cmd_run_deposition(a):
         fig.savefig(a.plot, dpi=120)
         plt.close(fig)
     if a.json:
-        print(json.dumps(res | {"result_file": a.out, "plot": a.plot or None}))
+        print(json.dumps(_strict_json(res | {"result_file": a.out, "plot": a.plot or None})))
     else:
         print(f"deposition (parallel plate): d = {scene.particle_diameter:.3g} m, G = {scene.shear_rate} 1/s, "
               f"x = {scene.distance} m; perfect-sink flux j0 = {res['perfect_sink_flux_per_m2_s']:.3g} /m^2/s, "
@@ -1085,9 +1085,21 @@ def cmd_run_microchannel(a):
     return 0
 
 
+def _strict_json(x):
+    """x with every non-finite float as None (null): ``json.dumps`` would write NaN,
+    which strict JSON readers (jq, JavaScript) reject."""
+    if isinstance(x, float):
+        return x if math.isfinite(x) else None
+    if isinstance(x, dict):
+        return {k: _strict_json(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_strict_json(v) for v in x]
+    return x
+
+
 def _print_clogging(a, res, scene):
     if a.json:
-        print(json.dumps({
+        print(json.dumps(_strict_json({
             "v_inj": np.asarray(res["v_inj"]).tolist(), "n_attached": np.asarray(res["n_attached"]).tolist(),
             "k_over_k0": np.asarray(res["k_over_k0"]).tolist(),
             "additional_resistance": np.asarray(res["additional_resistance"]).tolist(),
@@ -1104,7 +1116,8 @@ def _print_clogging(a, res, scene):
             **{k: (None if res[k] is None else np.asarray(res[k]).tolist())
                for k in ("stokes_v_inj", "stokes_k_over_k0", "stokes_n_attached", "stokes_k_over_k0_at_n")
                if k in res},
-            "wall_time_s": res["wall_time_s"], "result_file": a.out, "plot": a.plot or None}))
+            **({"force_scale_used": res["force_scale_used"]} if "force_scale_used" in res else {}),
+            "wall_time_s": res["wall_time_s"], "result_file": a.out, "plot": a.plot or None}), allow_nan=False))
         _warn_capped(res)
         _note_pumping(res)
         return

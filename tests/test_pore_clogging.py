@@ -175,7 +175,11 @@ def test_cli_pore_clogging_json_contract(tmp_path):
                           "--volume-fraction", "0.05", "--n-max", "60", "--out", str(tmp_path / "p.h5"), "--plot",
                           str(tmp_path / "p.png"), "--json"], capture_output=True, text=True, timeout=600)
     assert out.returncode == 0, out.stderr
-    d = json.loads(out.stdout)
+    # strict JSON: no NaN (nothing is attached by V_inj = 0.1, so the mean coordination
+    # is undefined: null)
+    d = json.loads(out.stdout, parse_constant=lambda c: pytest.fail(f"non-standard JSON constant {c}"))
+    assert d["n_attached"][-1] > 0 or d["mean_coordination"] is None
+    assert d["force_scale_used"] == pytest.approx(0.065)
     for k in ("v_inj", "n_attached", "k_over_k0", "coordination_histogram", "coordination_histogram_at_n"):
         assert k in d
     assert len(d["v_inj"]) == len(d["n_attached"]) == len(d["k_over_k0"])
