@@ -38,8 +38,9 @@ def _summary(r):
 
     h = np.asarray(r["coordination_histogram"])
     return {"v_inj_first_capture": r["v_inj_first_capture"],
-            "attached_by_v_inj": {f"{x:g}": int(at(na, x)) for x in (0.5, 1, 1.5, 2, 2.5, 3) if x <= v[-1] + 1e-9},
-            "k_over_k0_at": {f"{x:g}": round(float(at(k, x)), 3) for x in (1, 2, 3) if x <= v[-1] + 1e-9},
+            "attached_by_v_inj": {f"{x:g}": int(at(na, x)) for x in (0.5, 1, 1.5, 2, 2.5, 3, 4, 4.5)
+                                  if x <= v[-1] + 1e-9},
+            "k_over_k0_at": {f"{x:g}": round(float(at(k, x)), 3) for x in (1, 2, 3, 4, 4.5) if x <= v[-1] + 1e-9},
             "mean_coordination": r["mean_coordination"],
             "share_3_or_more_bonds": round(float(h[3:].sum() / max(h.sum(), 1)), 3),
             "deposit_regions": r["deposit_regions"], "wall_time_s": round(r["wall_time_s"], 1)}

@@ -35,7 +35,15 @@ fixed and the command warns when more than 1 % of the steps were capped
 stays suppressed up to V_inj ~ 2; in some draws capture then picks up, as in the seed's
 capture above a critical volume, but whether and how much depends on the draw. What it
 does not reproduce: the repulsion does not delay the *first* capture (the slab's front,
-driven ahead of the fluid, reaches the obstacle faces at V_inj ~ 0.3). The denser 30 F_h
+driven ahead of the fluid, reaches the obstacle faces at V_inj ~ 0.3). A shorter Debye
+length, F_h refitted to sec. 4.3, moves the first capture later at 10 F_h (0.46-0.49 at
+3a, 0.91-0.94 at 2a, 2.0-2.5 at 1.5a, against 0.97-1.09 adhesive; three draws,
+calibration/pore_debye.py) but it is past the adhesive one only where capture has all
+but stopped (3-5 attached by V_inj 3 at 1.5a; none with the shifted 4a cut), while the
+seed's 10 F_h deposit brings k/k0 to 0.4 by V_inj 1. With ``fluid = "stokes"`` at 2a
+(F_h 0.140), 10 F_h delays the capture and the permeability loss as the seed's Figs. 6-7
+do (13-24 attached by V_inj 2 against 56-133 adhesive, k/k0 0.4 at V_inj 2-3), but the
+first capture stays at the flow's kinematic bound (1.07 against 1.02-1.38 adhesive). The denser 30 F_h
 deposits of step-limited runs are an artefact of the cap. Denser repulsive deposits do
 appear with ``fluid = "stokes"`` at 10 F_h, in two of three draws, where a jammed plug is
 captured at once (mean coordination 2.86 / 3.09 against 1.92-1.97 adhesive; README).
@@ -70,9 +78,13 @@ Forces (seed 001 eqs 10-14, :mod:`foulingjax.interactions`): van der Waals
 the seed's interaction length of the attraction), double-layer repulsion with
 prefactor eps psi^2 = F_pp (particles) or F_pw (walls) in units of F_h, Debye length
 4a (the seed: "an interaction distance equal to 4a which is fixed by choosing the Debye
-length"; with a Debye length of a instead, even F_pw = 1 F_h forbids every capture,
-against the seed's F = 10 F_h dendrites), cut at 12a (5 % of the contact value); and
-the non-overlap force eq 14 (F0 = F_h, r_c = 0.01). The van der Waals force saturates
+length"), cut at 12a (5 % of the contact value; ``edl_range``, and ``edl_shift`` for a
+force shifted to vanish at the cut); and the non-overlap force eq 14 (F0 = F_h,
+r_c = 0.01). Another Debye length or cut refits F_h to sec. 4.3
+(:func:`fitted_force_scale`): 0.070 / 0.091 / 0.128 at 3 / 2 / 1.5 a (cut at 3
+Debye lengths), 1.20 with the 4a Debye length shifted to vanish at a 4a gap; with a cut
+below the 3a gap between a particle on the pore axis and the pore walls no F_pw stops
+it and the fit fails. The van der Waals force saturates
 at the capture distance (see :func:`_pair_force_fns`).
 
 Observables (per coupling step): normalised injected volume V_inj = U t / L, number
