@@ -907,7 +907,23 @@ def kinematic_first_capture(s: PoreScene, n_lines=400, x0=3.0, dt=0.01):
 
 
 def _single(s, pos0, t_max):
-    pair, wall, rng_ = _pair_force_fns(s)
+    n_steps = int(t_max / s.dt)
+    # the runner is compiled once per scene up to F_pw (which enters as a traced number):
+    # a bisection on F_pw (critical_wall_repulsion, fitted_force_scale) then reuses it
+    key = PoreScene(**{**asdict(s), "f_pw": 1.0, "f_pp": 0.0, "force_scale": s.f_h()})
+    pos0 = jnp.asarray(pos0)
+    st = _single_runner(key, n_steps)(pos0, jnp.asarray(s.f_pw, pos0.dtype))
+    x = float(st.position[0, 0])
+    return bool(x > s.pore_start + s.pore_length + 1.0 and not bool(st.fixed[0])), x
+
+
+@lru_cache(maxsize=8)
+def _single_runner(s: PoreScene, n_steps: int):
+    """jit(run(pos0, f_pw)) for one particle in the empty pore of ``s``: the wall force is
+    the F_pw-free part (van der Waals, non-overlap) plus F_pw times the EDL force at
+    F_pw = 1 F_h (seed 001 eq 13 is linear in eps psi^2 = F_pw F_h, the shift too)."""
+    _, wall0, _ = _pair_force_fns(PoreScene(**{**asdict(s), "f_pw": 0.0}))
+    _, wall1, rng_ = _pair_force_fns(s)
     walls = pore_walls(s)
     box = (s.length + 20.0, s.width, s.depth)
     grid, u = empty_pore_flow(s)
@@ -919,23 +935,24 @@ def _single(s, pos0, t_max):
         # beyond the outlet the particle is at rest (no wrap-around into the inlet)
         return jnp.where(inside[:, None], v, 0.0)
 
-    field_ = dem.ForceField(contact=dem.ContactLaw("hooke", stiffness=1e3, restitution=1.0), walls=walls,
-                            pair_force=pair, wall_force=wall, range=rng_,
-                            drag=dem.Drag(viscosity=1.0, fluid_velocity=fluid_velocity))
     parts = dem.make_particles(jnp.full(1, 1.0), 1.0)
     _, shift = dem.make_space(jnp.asarray(box))
-    _, step = dem.overdamped(field_, box, shift, parts, s.dt, max_step=0.05, stick_gap=s.capture_gap)
-    nbrs_idx = jnp.ones((1, 0), jnp.int32)
-    st = dem.init_state(pos0, type("NB", (), {"idx": nbrs_idx})(), len(walls), fluid=u)
-    n_steps = int(t_max / s.dt)
+    nbrs = type("NB", (), {"idx": jnp.ones((1, 0), jnp.int32)})()
 
     @jax.jit
-    def run(st):
+    def run(pos0, f_pw):
+        def wall(h, ri):
+            w0 = wall0(h, ri)
+            return w0 + f_pw * (wall1(h, ri) - w0)
+
+        field_ = dem.ForceField(contact=dem.ContactLaw("hooke", stiffness=1e3, restitution=1.0), walls=walls,
+                                pair_force=None, wall_force=wall, range=rng_,
+                                drag=dem.Drag(viscosity=1.0, fluid_velocity=fluid_velocity))
+        _, step = dem.overdamped(field_, box, shift, parts, s.dt, max_step=0.05, stick_gap=s.capture_gap)
+        st = dem.init_state(pos0, nbrs, len(walls), fluid=u)
         return jax.lax.fori_loop(0, n_steps, lambda i, c: step(c), st)
 
-    st = run(st)
-    x = float(st.position[0, 0])
-    return bool(x > s.pore_start + s.pore_length + 1.0 and not bool(st.fixed[0])), x
+    return run
 
 
 def fitted_force_scale(s: PoreScene, u_mid=1.25, f_target=30.0, base=0.065):
