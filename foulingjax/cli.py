@@ -1302,7 +1302,7 @@ def build_parser():
     rp.add_argument("--debye-length", type=float, default=None,
                     help="Debye length in a (default 4: the seed's interaction distance 4a). With another "
                          "EDL law (--debye-length, --edl-range, --edl-shift) and no --force-scale, F_h is "
-                         "refitted to seed 001 sec. 4.3 first (critical F_pw 30 F_h at U = 1.25; ~15 s)")
+                         "refitted to seed 001 sec. 4.3 first (critical F_pw 30 F_h at U = 1.25; a few s)")
     rp.add_argument("--edl-range", type=float, default=None,
                     help="gap in a beyond which the EDL force is cut (default 12: 5 %% of its contact value "
                          "at the 4 a Debye length)")

@@ -196,7 +196,7 @@ class PoreScene:
         1.5x its mean in a slit, where the Darcy flow is plug flow: with 0.065 the critical
         F_pw there is 36.3 F_h at U = 1 and 54.3 F_h at U = 1.5). With another EDL law
         (``debye_length``, ``edl_range``, ``edl_shift``) the same statement is refitted
-        (:func:`fitted_force_scale`, a bisection of ~10 single-particle runs, cached)."""
+        (:func:`fitted_force_scale`, a bisection of 13 single-particle runs sharing one compilation, ~2 s; cached)."""
         if self.force_scale:
             return self.force_scale
         if (self.debye_length, self.edl_range, self.edl_shift) == DEFAULT_EDL:
