@@ -271,13 +271,15 @@ def _pair_force_fns(s: PoreScene):
     if s.edl_shift and (s.f_pp > 0 or s.f_pw > 0):
         # shifted-force cut: the EDL force minus its value at the cut-off gap, so that the
         # force goes to zero continuously there (the engine drops it beyond ``range``);
-        # the van der Waals and non-overlap parts are far shorter ranged and left as they are
-        pair_edl = forces.seed001_pair_force(0.0, s.f_pp * fh, kappa, h_floor=1e-3)
-        wall_edl = forces.seed001_wall_force(0.0, s.f_pw * fh, kappa, h_floor=1e-3)
+        # the van der Waals and non-overlap parts are far shorter ranged and left as they are.
+        # The seed's EDL forms (eqs 11, 13) are linear in the radius: the shift is one
+        # number per unit radius, computed once here rather than per pair on the hot path
         cut = jnp.asarray(s.edl_range)
+        pair_cut = float(forces.seed001_pair_force(0.0, s.f_pp * fh, kappa, h_floor=1e-3)(cut, 1.0, 1.0))
+        wall_cut = float(forces.seed001_wall_force(0.0, s.f_pw * fh, kappa, h_floor=1e-3)(cut, 1.0))
         pair0, wall0 = pair, wall
-        pair = lambda h, ri, rj: pair0(h, ri, rj) - pair_edl(cut, ri, rj)  # noqa: E731
-        wall = lambda h, ri: wall0(h, ri) - wall_edl(cut, ri)  # noqa: E731
+        pair = lambda h, ri, rj: pair0(h, ri, rj) - pair_cut * ri  # noqa: E731
+        wall = lambda h, ri: wall0(h, ri) - wall_cut * ri  # noqa: E731
     return pair, wall, max(rng, s.vdw_range)
 
 
