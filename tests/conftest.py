@@ -3,7 +3,7 @@
 A persistent JAX compilation cache under .pytest_cache/ is shared by the two xdist
 workers and by the processes they start (CLI runs, notebook kernels, which inherit the
 environment), so a computation compiled in one of them is loaded, not recompiled, in the
-others. It starts empty in a clean checkout; the cache key covers the program, the
+others (compilations of 1 s or more). It starts empty in a clean checkout; the cache key covers the program, the
 options, the jax/jaxlib versions and the backend, so a hit is the same executable.
 """
 
@@ -12,7 +12,10 @@ from pathlib import Path
 
 os.environ.setdefault("JAX_COMPILATION_CACHE_DIR",
                       str(Path(__file__).resolve().parents[1] / ".pytest_cache" / "jax-compilation-cache"))
-os.environ.setdefault("JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS", "0")
+# only compilations of a second or more are written: writing every small one (the
+# eager primitives, the short jits) cost more than it saved (tests/test_dlvo.py and
+# test_edl.py cold: 64-73 s with a 1 s floor against 71-83 s with none, this 2-core machine)
+os.environ.setdefault("JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS", "1")
 
 import jax  # noqa: E402
 import pytest

@@ -46,10 +46,19 @@ def test_langevin_bench_small_is_physical():
     assert all(w["msd_rel_error"] < 4 * floor for w in wp if w["solver"] == "exact")
 
 
-def test_calibration_bench_times_the_right_gradient():
+def test_calibration_bench_times_the_right_gradient(tmp_path):
+    from pathlib import Path
+
     from foulingjax.bench.calibration import run_calibration_bench
 
-    r = run_calibration_bench(repeat=1, demo_fit=False)
+    # the demo's loss on a coarser surface sample (1 realization, 60 profile points
+    # instead of 4 and 160): the same program at a third of the cost
+    root = Path(__file__).resolve().parents[1]
+    text = (root / "calibration" / "li_glass.toml").read_text()
+    text = text.replace('file = "data/', f'file = "{root}/calibration/data/')
+    text = text.replace("realizations = 4", "realizations = 1").replace("points = 160", "points = 60")
+    (tmp_path / "small.toml").write_text(text)
+    r = run_calibration_bench(repeat=1, demo_fit=False, config=tmp_path / "small.toml")
     for key in ("loss_s", "grad_s", "grad_over_forward"):
         assert np.isfinite(r[key]) and r[key] > 0
     # the timed gradient is the loss's gradient (central finite differences)

@@ -83,13 +83,18 @@ def test_dlvo_bad_input_one_line(capsys, args, name):
     assert "got" in lines[0] or "choose from" in lines[0]
 
 
-def test_console_script_help_for_every_subcommand():
+def test_console_script_help_for_every_subcommand(capsys):
+    # the installed console script (two processes: each pays the jax import) ...
     exe = shutil.which("foulingjax")
     cmd = [exe] if exe else [sys.executable, "-m", "foulingjax.cli"]
-    for sub in ([], ["dlvo"], ["bench"], ["bench", "roughness"], ["fit"], ["predict"]):
+    for sub in ([], ["dlvo"]):
         r = subprocess.run(cmd + sub + ["--help"], capture_output=True, text=True, timeout=120)
         assert r.returncode == 0, r.stderr
         assert "usage" in r.stdout
-    r = subprocess.run(cmd + ["dlvo", "--help"], capture_output=True, text=True, timeout=120)
+    # ... and the same parser in this process for the other subcommands
+    for sub in (["bench"], ["bench", "roughness"], ["fit"], ["predict"], ["run", "pore-clogging"]):
+        with pytest.raises(SystemExit) as ex:
+            main(sub + ["--help"])
+        assert ex.value.code == 0 and "usage" in capsys.readouterr().out
     for unit in ("mM", "mV", ", m ", ", J ", ", K "):
         assert unit in r.stdout.replace("(", ", ").replace(")", " ")

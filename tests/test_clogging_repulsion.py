@@ -1,6 +1,7 @@
-"""Seed 001 sec. 3.2 and 4.4 on a small run of the pore scene at phi_0 = 10 %: strong
-repulsion (60 F_h) stalls capture (the adhesive checks are in test_pore_clogging.py);
-the step controller keeps a repulsive run force-resolved.
+"""Seed 001 sec. 3.2 and 4.4 on the pore scene at phi_0 = 10 %: strong repulsion (60 F_h)
+stalls capture (the slow test, to V_inj = 1.5; the adhesive checks are in
+test_pore_clogging.py); the step controller keeps a repulsive run force-resolved and
+the inlet holds the suspension (the default run, to V_inj = 0.4).
 Not asserted, because the model does not give it (closing note of issue 5, the scene's
 module docstring): a delayed *first* capture under repulsion, and denser deposits at
 30 F_h -- those appeared only in runs whose steps were limited by the displacement cap
@@ -25,10 +26,12 @@ def _at(res, v):
     return int(res["n_attached"][np.searchsorted(res["v_inj"], v)])
 
 
-def test_strong_repulsion_stalls_capture_and_the_inlet_holds_the_suspension():
-    # 60 F_h, force-resolved (the adaptive step settles at dt/16), to V_inj = 0.8 (~100
-    # injected; 130 slots, those of particles that left reused)
-    s = PoreScene(volume_fraction=0.1, f_pp=60.0, f_pw=60.0, v_inj_max=0.8, snapshots=0, n_max=130)
+def test_strong_repulsion_is_force_resolved_and_the_inlet_holds_the_suspension():
+    # 60 F_h to V_inj = 0.4 (~50 injected; 70 slots): the small sibling of the slow
+    # test below, which runs to V_inj = 1.5 and checks that capture stalls and the
+    # suspension is pushed out through the pore. The adaptive step goes to dt/8 by 0.4
+    # (dt/16 later on) and keeps the run force-resolved
+    s = PoreScene(volume_fraction=0.1, f_pp=60.0, f_pw=60.0, v_inj_max=0.4, snapshots=0, n_max=70)
     res = run_pore_clogging(s)
     assert res["capped_fraction"] < s.cap_tolerance and res["dt_min"] <= s.dt / 8
     v = res["v_inj"]
@@ -40,17 +43,6 @@ def test_strong_repulsion_stalls_capture_and_the_inlet_holds_the_suspension():
     early = v <= 0.2
     assert res["n_injected"][early][-1] > 20
     np.testing.assert_array_equal(res["n_in_domain"][early], res["n_injected"][early])
-    # seed 001 sec 3.2 / 4.4: at 60 F_h the flow can hardly push particles over the
-    # barriers: fewer than a tenth of the injected particles are captured, capture has
-    # stalled after the first contacts (less than a tenth of what is injected over V_inj
-    # 0.5-0.8 is captured; an adhesive 10 % suspension captures ~105 of the ~245 injected
-    # by V_inj = 2), and the suspension is pushed through the pore and out instead
-    assert res["n_attached"][-1] < 0.1 * res["n_injected"][-1]
-    i = np.searchsorted(v, 0.5)
-    injected_late = res["n_injected"][-1] - res["n_injected"][i]
-    assert injected_late > 30
-    assert res["n_attached"][-1] - res["n_attached"][i] < 0.1 * injected_late
-    assert res["n_injected"][-1] - res["n_in_domain"][-1] > 0.3 * res["n_injected"][-1]
     # the step controller: time is the sum of the steps actually taken (V_inj advances
     # by block x dt_i / L for each accepted block) and injection keeps to t_injec
     # through the step changes
@@ -117,14 +109,20 @@ def test_cap_controller_rule():
 
 @pytest.mark.slow
 def test_strong_repulsion_suppresses_capture_force_resolved():
-    # the force-resolved version of the first test (adaptive step; ~3 min): at 60 F_h the
-    # step settles at dt/16, and capture stalls from V_inj ~ 0.5 (6 / 8 / 9 attached by
+    # the long version of the first test (adaptive step; ~3 min): at 60 F_h the step
+    # settles at dt/16, and capture stalls from V_inj ~ 0.5 (6 / 8 / 9 attached by
     # V_inj = 0.5 / 1 / 1.5 of ~185 injected; most of the suspension is pushed through
     # the pore and out)
     s = PoreScene(volume_fraction=0.1, f_pp=60.0, f_pw=60.0, v_inj_max=1.5, snapshots=0, n_max=300)
     res = run_pore_clogging(s)
     assert res["capped_fraction"] < s.cap_tolerance and res["dt_min"] <= s.dt / 8
+    # seed 001 sec 3.2 / 4.4: at 60 F_h the flow can hardly push particles over the
+    # barriers: fewer than a tenth of the injected particles are captured (an adhesive
+    # 10 % suspension captures ~105 of the ~245 injected by V_inj = 2), capture has
+    # stalled after the first contacts, and the suspension is pushed through the pore
+    # and out instead
     assert res["n_attached"][-1] < 0.1 * res["n_injected"][-1]
+    assert res["n_injected"][-1] - res["n_in_domain"][-1] > 0.3 * res["n_injected"][-1]
     injected_late = res["n_injected"][-1] - res["n_injected"][np.searchsorted(res["v_inj"], 1.0)]
     assert injected_late > 40
     assert res["n_attached"][-1] - _at(res, 1.0) < 0.1 * injected_late

@@ -179,5 +179,5 @@ def test_barrier_float32(smooth_params):
         np.testing.assert_allclose(float(b32.barrier), float(b64.barrier), rtol=1e-4)
         np.testing.assert_allclose(float(b32.barrier_h), float(b64.barrier_h), rtol=1e-3)
         np.testing.assert_allclose(float(b32.secondary_min), float(b64.secondary_min), rtol=1e-3)
-        g = jax.grad(lambda q: find_barrier(q, model).barrier)(p32)
+        g = jax.jit(jax.grad(lambda q: find_barrier(q, model).barrier))(p32)  # jitted: 4 s to compile, 7 s eager
         assert all(np.isfinite(np.asarray(x)) for x in jax.tree_util.tree_leaves(g))

@@ -9,6 +9,7 @@ import jax
 import numpy as np
 import pytest
 
+from foulingjax.cli import main
 from foulingjax.scenes.pore_clogging import (PoreScene, coordination_numbers, deposit_porosity, deposit_regions,
                                              kinematic_first_capture, run_pore_clogging, single_particle_passage)
 
@@ -122,11 +123,14 @@ def test_kinematic_first_capture_scales_with_the_transit():
 
 
 def test_higher_volume_fraction_clogs_sooner_and_adhesive_deposits_are_dendritic():
-    base = dict(v_inj_max=1.3, snapshots=0)  # 20 %: 100 attached by V_inj = 1.2
-    lo = run_pore_clogging(PoreScene(volume_fraction=0.05, n_max=150, **base))  # 81 injected
+    # one buffer size for both runs (81 and 323 injected; at most 307 in the domain), so
+    # that they share one compiled runner and flow solve (the buffer size changes no
+    # trajectory: the same counts with 150 / 450 slots; 8 s less of compilation)
+    base = dict(v_inj_max=1.3, snapshots=0, n_max=400)  # 20 %: 100 attached by V_inj = 1.2
+    lo = run_pore_clogging(PoreScene(volume_fraction=0.05, **base))
     # the 20 % deposit is also put in Stokes flow (FCM resistance problem) at the end and
     # when 100 were attached
-    hi = run_pore_clogging(PoreScene(volume_fraction=0.2, n_max=450, stokes_grid=0.5, **base))   # 323 injected
+    hi = run_pore_clogging(PoreScene(volume_fraction=0.2, stokes_grid=0.5, **base))
     # seed 001 sec 3.1: at the same injected volume, phi_0 = 20 % has attached more and
     # lost more permeability than 5 %
     assert lo["v_inj_first_capture"] is not None
@@ -170,7 +174,7 @@ def test_higher_volume_fraction_clogs_sooner_and_adhesive_deposits_are_dendritic
     assert ks[-1] < hi["k_over_k0"][-1]
 
 
-def test_cli_pore_clogging_json_contract(tmp_path):
+def test_cli_pore_clogging_json_contract(tmp_path, capsys):
     out = subprocess.run([sys.executable, "-m", "foulingjax.cli", "run", "pore-clogging", "--v-inj-max", "0.1",
                           "--volume-fraction", "0.05", "--n-max", "60", "--out", str(tmp_path / "p.h5"), "--plot",
                           str(tmp_path / "p.png"), "--json"], capture_output=True, text=True, timeout=600)
@@ -195,12 +199,12 @@ def test_cli_pore_clogging_json_contract(tmp_path):
                          (dict(edl_range=0.05), "edl_range"), (dict(edl_shift="yes"), "edl_shift")):
         with pytest.raises(ValueError, match=name):
             PoreScene(**bad_kw).validate()
-    bad = subprocess.run([sys.executable, "-m", "foulingjax.cli", "run", "pore-clogging", "--volume-fraction",
-                          "0.9"], capture_output=True, text=True, timeout=120)
-    assert bad.returncode != 0 and "volume_fraction" in bad.stderr
-    unstable = subprocess.run([sys.executable, "-m", "foulingjax.cli", "run", "pore-clogging", "--dt", "0.1"],
-                              capture_output=True, text=True, timeout=120)
-    assert unstable.returncode != 0 and "dt = 0.1" in unstable.stderr
+    # bad input and an unstable step: the command's own error (in this process: the
+    # same parser and checks as the console script above)
+    assert main(["run", "pore-clogging", "--volume-fraction", "0.9"]) != 0
+    assert "volume_fraction" in capsys.readouterr().err
+    assert main(["run", "pore-clogging", "--dt", "0.1"]) != 0
+    assert "dt = 0.1" in capsys.readouterr().err
 
 
 def test_microchannel_freeze_rule_and_json_contract(tmp_path):

@@ -154,5 +154,6 @@ def test_rough_barrier_float32():
     b32 = ro.rough_barrier_batch(p32, r32, MODEL, d32, counts)
     assert b32.dtype == jnp.float32
     np.testing.assert_allclose(np.asarray(b32, np.float64), b64, rtol=2e-3)
-    g = jax.grad(lambda r: jnp.sum(fj.constants.to_kT(ro.rough_barrier_batch(p32, r, MODEL, d32, counts))))(r32)
+    # jitted: one compilation instead of the eager op-by-op gradient
+    g = jax.jit(jax.grad(lambda r: jnp.sum(fj.constants.to_kT(ro.rough_barrier_batch(p32, r, MODEL, d32, counts)))))(r32)
     assert np.isfinite(float(g.asperity_radius)) and np.isfinite(float(g.coverage))

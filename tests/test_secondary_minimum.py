@@ -93,13 +93,14 @@ def test_column_observable_gradients_match_central_differences(tmp_path):
     c = prob.conditions[2]  # 50 mM
     z0 = jnp.asarray(pset.z0(start))
 
+    @jax.jit
     def f(z):
         return column_log10_alpha(pset.unpack(z), c, prob, draws, w, parts=True)
 
     tot, prim, sec = (float(x) for x in f(z0))
     # both contributions within two decades of each other: the test sees both paths
     assert abs(prim - sec) < 2.0, (prim, sec)
-    g = np.asarray(jax.grad(lambda z: f(z)[0])(z0))
+    g = np.asarray(jax.jit(jax.grad(lambda z: f(z)[0]))(z0))
     h = 1e-4
     for i, name in enumerate(pset.names):
         e = np.zeros(z0.size)

@@ -27,13 +27,16 @@ def _best(fn, repeat):
     return min(ts)
 
 
-def run_calibration_bench(repeat=3, demo_fit=True):
+def run_calibration_bench(repeat=3, demo_fit=True, config=None):
+    """Times of the loss and its gradient (best of ``repeat``), the gradient's check
+    against central differences, and with ``demo_fit`` the demo fit's wall time.
+    ``config``: another column-fit config (default: the packaged demo's)."""
     from importlib.resources import files
 
     from ..calibrate.column_fit import load_column_problem, make_residual_fn, run_column_fit
     from ..calibrate.optimize import chi2_function
 
-    problem = load_column_problem(str(files("foulingjax") / "data" / "li_glass.toml"))
+    problem = load_column_problem(str(config or files("foulingjax") / "data" / "li_glass.toml"))
     pset = problem.pset
     n_window, _, draws = problem.window(pset.values())  # the window the demo fit starts with
     rfn = make_residual_fn(problem, n_window)
