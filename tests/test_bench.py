@@ -52,7 +52,8 @@ def test_calibration_bench_times_the_right_gradient(tmp_path):
     from foulingjax.bench.calibration import run_calibration_bench
 
     # the demo's loss on a coarser surface sample (1 realization, 60 profile points
-    # instead of 4 and 160): the same program at a third of the cost
+    # instead of 4 and 160): the same program on smaller arrays (the test's time is
+    # mostly the two compilations: 18 -> 16 s)
     root = Path(__file__).resolve().parents[1]
     text = (root / "calibration" / "li_glass.toml").read_text()
     text = text.replace('file = "data/', f'file = "{root}/calibration/data/')
