@@ -1,0 +1,179 @@
+"""The one-dimensional column solver against analytic solutions, an independent scheme,
+conservation and central differences."""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from foulingjax.column.analytic import (ogata_banks, pulse, van_genuchten_alves_decay,
+                                        van_genuchten_alves_steady)
+from foulingjax.column.solver import (ColumnSystem, blocking_factor, make_grid, segment_integrals, solve_mol,
+                                      solve_split)
+
+jax.config.update("jax_enable_x64", True)
+
+D = 1.0 / 150.0   # Peclet 150, the dispersion of the Johnson-lab columns
+MU = 2.0          # first-order loss, 1/PV: C/C0 plateau ~ exp(-2)
+
+
+def _decay(mu=MU, cap=None):
+    return ColumnSystem(jnp.array([1.0, 0.0]), jnp.asarray(D), jnp.array([[0.0, 0.0], [mu, 0.0]]), cap)
+
+
+def _cell_average(f, n):
+    xi = (np.arange(n) + 0.5) / n
+    q = np.linspace(-0.5, 0.5, 21)[:, None] / n + xi
+    return np.trapezoid(f(q), dx=1 / 20, axis=0), xi
+
+
+def _interior_errors(inlet, ns):
+    errs = []
+    for n in ns:
+        g = make_grid(n, 0.5, 0.5, inlet=inlet)
+        if inlet == "flux":
+            c = np.asarray(solve_split(_decay(), g).final[0])
+            ref, xi = _cell_average(lambda x: van_genuchten_alves_decay(x, 0.5, D, MU), n)
+        else:
+            tracer = ColumnSystem(jnp.array([1.0]), jnp.asarray(D), jnp.zeros((1, 1)), None)
+            c = np.asarray(solve_split(tracer, g).final[0])
+            ref, xi = _cell_average(lambda x: ogata_banks(x, 0.5, D), n)
+        m = xi > 0.1
+        errs.append(np.sqrt(np.mean((c - ref)[m] ** 2)))
+    return np.array(errs)
+
+
+def test_analytic_decay_solution_reaches_its_steady_state():
+    # the transient formula at long times equals the independently derived steady state
+    xi = np.linspace(0.0, 1.0, 11)
+    np.testing.assert_allclose(van_genuchten_alves_decay(xi, 80.0, D, MU), van_genuchten_alves_steady(xi, D, MU),
+                               rtol=1e-10)
+    # and the flux condition holds at the inlet: c - d dc/dx = 1
+    h = 1e-6
+    c0 = van_genuchten_alves_decay(0.0, 80.0, D, MU)
+    dc = (van_genuchten_alves_decay(h, 80.0, D, MU) - c0) / h
+    assert abs(c0 - D * dc - 1.0) < 1e-4
+
+
+def test_third_type_inlet_with_decay_converges_to_van_genuchten_alves():
+    errs = _interior_errors("flux", [40, 80, 160, 320])
+    orders = np.log2(errs[:-1] / errs[1:])
+    # measured order 1.65-1.69 (second-order interior, limited by the inlet cell); a wrong
+    # rate, dispersion or time offset would stall the error at a constant
+    assert np.all(orders > 1.4), orders
+    assert errs[-1] < 1e-4
+
+
+def test_first_type_inlet_tracer_converges_to_ogata_banks():
+    errs = _interior_errors("concentration", [80, 160, 320, 640])
+    assert np.all(np.diff(errs) < 0), errs
+    assert np.log2(errs[0] / errs[-1]) / 3 > 0.6
+    assert errs[-1] < 1e-3
+
+
+def test_plateau_and_pulse_effluent_match_the_analytic_decay_solution():
+    # the effluent of a 3 PV pulse through a column of Peclet 150; the semi-infinite
+    # solution differs from the finite column's (zero-gradient outlet) by O(d)
+    g = make_grid(200, 3.0, 6.0)
+    tt = np.array([1.5, 2.0, 2.5, 4.5, 5.0])
+    sol = solve_split(_decay(), g, times=tt)
+    ref = pulse(lambda t: van_genuchten_alves_decay(1.0, t, D, MU), tt, 3.0)
+    np.testing.assert_allclose(np.asarray(sol.effluent)[:3], ref[:3], rtol=0.03)
+    # the elution edge: both fall by over four decades half a pore volume after the pulse
+    assert np.all(np.asarray(sol.effluent)[3:] < 1e-4) and np.all(ref[3:] < 1e-4)
+
+
+def test_mass_is_conserved_linear_and_blocking():
+    for cap in (None, jnp.array([jnp.inf, 0.2])):
+        g = make_grid(100, 3.0, 8.0)
+        sys = ColumnSystem(jnp.array([1.0, 0.05, 0.0]), jnp.asarray(D),
+                           jnp.array([[0.0, 0.3, 0.0], [1.5, 0.0, 0.0], [0.4, 0.2, 0.0]]),
+                           None if cap is None else jnp.array([jnp.inf, 0.2, 0.3]))
+        sol = solve_split(sys, g)
+        total = float(sol.eluted + jnp.sum(sol.final) * g.dx)
+        assert abs(total - 3.0) < 1e-10, total
+        assert np.all(np.asarray(sol.final) >= -1e-14)
+    # bulk and immobile only: exact
+    sol = solve_split(_decay(), make_grid(100, 3.0, 8.0))
+    assert abs(float(sol.eluted + jnp.sum(sol.final) / 100) - 3.0) < 1e-10
+
+
+def test_blocking_limits_capacity_and_reduces_to_linear():
+    g = make_grid(100, 3.0, 6.0)
+    lin = solve_split(_decay(), g)
+    big = solve_split(_decay(cap=jnp.array([jnp.inf, 1e9])), g)
+    np.testing.assert_allclose(np.asarray(big.effluent), np.asarray(lin.effluent), rtol=1e-6, atol=1e-14)
+    cap = 0.3
+    blk = solve_split(_decay(cap=jnp.array([jnp.inf, cap])), g)
+    assert float(jnp.max(blk.final[1])) <= cap * (1 + 1e-9)
+    # blocked sites fill: breakthrough rises above the linear plateau late in the injection
+    i = int(2.9 * 100)
+    assert float(blk.effluent[i]) > 2 * float(lin.effluent[i])
+    # RSA blocks faster than Langmuir at the same coverage
+    s = jnp.linspace(0.01, 0.5, 20)
+    assert np.all(np.asarray(blocking_factor(s, "rsa")) < np.asarray(blocking_factor(s, "langmuir")))
+
+
+def test_split_and_method_of_lines_agree():
+    g = make_grid(100, 3.0, 6.0)
+    tt = np.linspace(0.5, 6.0, 45)
+    sys = ColumnSystem(jnp.array([1.0, 0.0]), jnp.asarray(D), jnp.array([[0.0, 0.05], [MU, 0.0]]), None)
+    m = solve_mol(sys, g, tt)
+    s = solve_split(sys, make_grid(400, 3.0, 6.0), times=tt)
+    # independent discretisations (central MOL on 100 cells vs split on 400)
+    assert float(jnp.max(jnp.abs(m.effluent - s.effluent))) < 2e-3
+    assert float(jnp.max(s.effluent)) > 0.1
+
+
+def test_gradients_match_central_differences():
+    g = make_grid(60, 3.0, 6.0)
+    edges = np.linspace(0, 1, 11)
+    tt = jnp.linspace(1.2, 5.5, 12)
+
+    def loss(theta):
+        k_att, k_det, d = jnp.exp(theta)
+        sys = ColumnSystem(jnp.array([1.0, 0.0]), d, jnp.array([[0.0, k_det], [k_att, 0.0]]), None)
+        sol = solve_split(sys, g, times=tt, check=False)
+        rp = segment_integrals(sol.final[1], edges)
+        return jnp.sum(jnp.log10(sol.effluent + 1e-12)) + jnp.sum(jnp.log10(rp))
+
+    theta = jnp.log(jnp.array([1.2, 0.05, D]))
+    grad_rev = jax.grad(loss)(theta)
+    grad_fwd = jax.jacfwd(loss)(theta)
+    h = 1e-5
+    fd = np.array([(loss(theta.at[i].add(h)) - loss(theta.at[i].add(-h))) / (2 * h) for i in range(3)])
+    np.testing.assert_allclose(np.asarray(grad_rev), fd, rtol=1e-6)
+    np.testing.assert_allclose(np.asarray(grad_fwd), fd, rtol=1e-6)
+
+
+def test_segment_integrals_partition_the_column():
+    v = jnp.arange(50.0)
+    edges = np.linspace(0, 1, 11)
+    np.testing.assert_allclose(float(jnp.sum(segment_integrals(v, edges))), float(jnp.sum(v)) / 50)
+    # 7 segments do not align with 50 cells: still exact
+    np.testing.assert_allclose(float(jnp.sum(segment_integrals(v, np.linspace(0, 1, 8)))), float(jnp.sum(v)) / 50)
+
+
+@pytest.mark.parametrize("kwargs, match", [
+    (dict(n_cells=2), "n_cells"),
+    (dict(n_cells=100, injection_pv=3.004), "injection_pv"),
+    (dict(n_cells=100, total_pv=float("nan")), "total_pv"),
+    (dict(n_cells=100, injection_pv=5.0, total_pv=4.0), "injection_pv"),
+    (dict(n_cells=100, inlet="dirichlet"), "inlet"),
+])
+def test_bad_grid_is_refused(kwargs, match):
+    with pytest.raises(ValueError, match=match):
+        make_grid(**kwargs)
+
+
+@pytest.mark.parametrize("field, value, match", [
+    ("velocity", jnp.array([0.5, 0.0]), "velocity\\[0\\]"),
+    ("velocity", jnp.array([1.0, 1.5]), "velocity"),
+    ("dispersion", jnp.asarray(0.0), "dispersion"),
+    ("rates", jnp.array([[0.0, 0.0], [-1.0, 0.0]]), "rates"),
+    ("capacity", jnp.array([1.0, 0.0]), "capacity"),
+])
+def test_bad_system_is_refused(field, value, match):
+    sys = _decay()._replace(**{field: value})
+    with pytest.raises(ValueError, match=match):
+        solve_split(sys, make_grid(20, 1.0, 2.0))
