@@ -298,6 +298,28 @@ def cmd_bench_calibration(a):
     return 0
 
 
+def cmd_bench_column(a):
+    _check("--repeat", a.repeat, lambda v: 1 <= v <= 100, "in [1, 100]")
+    _jax(False)
+    from .bench.column import run_column_bench
+
+    res = run_column_bench(repeats=a.repeat, plot=a.plot, small=a.small)
+    if a.json:
+        print(json.dumps(_strict_json(res)))
+    else:
+        print(f"column solvers ({res['machine']})")
+        print(f"  {'scheme':14s} {'cells':>5s} {'rtol':>7s} {'wall s':>9s} {'err log10 C/C0':>15s} {'err log10 RP':>13s}")
+        for r in res["work_precision"]:
+            rt = "" if r["rtol"] is None else f"{r['rtol']:.0e}"
+            print(f"  {r['scheme']:14s} {r['n_cells']:5d} {rt:>7s} {r['wall_s']:9.4f} {r['err_btec_log10']:15.3g} "
+                  f"{r['err_rp_log10']:13.3g}")
+        bad = [r for r in res["stability"] if not r["stable"]]
+        print(f"  stability map: {len(res['stability']) - len(bad)} of {len(res['stability'])} runs stable; failed: "
+              + ", ".join(f"{r['scheme']} Cr {r['courant']} Pe_cell {r['peclet_cell']:g} Da_cell "
+                          f"{r['damkohler_cell']:g}" for r in bad))
+    return 0
+
+
 def _emit_bench_json(a, res):
     """Write --out-json if asked; print the JSON object and return True under --json."""
     if a.out_json:
@@ -412,7 +434,12 @@ def cmd_fit(a):
         from pathlib import Path
 
         from .calibrate.resuspension_fit import is_resuspension_config
+        from .column.config import is_curve_config
 
+        if is_curve_config(Path(a.config).read_text()):
+            if a.profile:
+                raise UsageError("--profile is not available for curve fits yet; got " + a.profile)
+            return _fit_curves(a)
         if is_resuspension_config(Path(a.config).read_text()):
             if a.profile:
                 raise UsageError("--profile is available for column fits; got a resuspension config")
@@ -521,6 +548,66 @@ def _checkpoint(a):
     return Checkpoint(path)
 
 
+def _fit_curves(a):
+    """Breakthrough curves and retention profiles (``kind = "column_curves"`` configs)."""
+    from .column.config import curve_fit_summary, plot_curve_fit, run_curve_fit
+    from .io import write_h5
+
+    try:
+        tree = run_curve_fit(a.config, maxiter=a.maxiter if a.maxiter != 200 else None)
+    except (ValueError, KeyError) as e:
+        raise UsageError(f"{a.config}: {e}") from None
+    write_h5(a.out, tree)
+    png = str(a.out).rsplit(".", 1)[0] + ".png"
+    plot_curve_fit(tree, png)
+    summary = curve_fit_summary(tree, a.out)
+    summary["plot"] = png
+    if a.json:
+        print(json.dumps(_strict_json(summary)))
+    else:
+        print(f"fit {tree['name']}: reduced chi2 = {tree['reduced_chi2']:.3g} "
+              f"({'converged' if tree['converged'] else 'not converged'})")
+        for k, v in summary["parameters"].items():
+            tag = "" if v["identified"] else "   (not identified: 2-sigma range over a factor 10)"
+            print(f"  {k:18s} {v['value']:.4g} {v['unit']}  [{v['lower']:.4g}, {v['upper']:.4g}] (2 sigma){tag}")
+        print(f"  {summary['n_evaluations']} evaluations, {summary['wall_time_s']:.1f} s; results in {a.out}, plot {png}")
+    return 0
+
+
+def _predict_curves(a, r):
+    import csv
+
+    from .column.fit import predict_curves
+    from .column.config import _numerics
+    import tomllib
+
+    cfg = tomllib.loads(r["config_text"])
+    with open(a.conditions, newline="") as fh:
+        rows = list(csv.DictReader(fh))
+    need = ("medium", "colloid_um", "velocity_mday", "IS_mM", "C0_per_mL")
+    conds = []
+    for i, row in enumerate(rows, start=2):
+        if any(k not in row for k in need):
+            raise UsageError(f"{a.conditions}: line {i}: columns must include {', '.join(need)}; got {list(row)}")
+        c = {k: row[k] for k in row if row[k] not in ("", None)}
+        try:
+            for k in ("colloid_um", "velocity_mday", "IS_mM", "C0_per_mL", "injection_pv", "zeta_colloid_mV",
+                      "zeta_collector_mV"):
+                if k in c:
+                    c[k] = float(c[k])
+        except ValueError as e:
+            raise UsageError(f"{a.conditions}: line {i}: {e}") from None
+        conds.append(c)
+    values = {k: float(np.asarray(v)) for k, v in r["values"].items()}
+    n_cells = int(cfg.get("numerics", {}).get("n_cells", 100))
+    try:
+        recs = predict_curves(values, conds, n_cells=n_cells, numerics=_numerics(cfg))
+    except ValueError as e:
+        raise UsageError(f"{a.conditions}: {e}") from None
+    print(json.dumps(_strict_json(recs)))
+    return 0
+
+
 def _fit_resuspension(a):
     from .calibrate.resuspension_fit import (load_resuspension_problem, plot_fit,
                                              resuspension_result_tree, run_resuspension_fit)
@@ -574,6 +661,8 @@ def cmd_predict(a):
         raise UsageError(f"RESULT must come from `foulingjax fit CONFIG.toml`; got {a.result}")
     if r.get("kind") == "resuspension":
         return _predict_resuspension(a, r)
+    if r.get("kind") == "column_curves":
+        return _predict_curves(a, r)
     problem = load_column_problem(r["config_path"], text=r["config_text"])
     import tomllib
 
@@ -938,8 +1027,39 @@ def cmd_run_column(a):
     from .io import write_h5
     from .scenes.column import run_column
 
+    curves_values = None
+    if a.curves:
+        from pathlib import Path
+
+        from .io import read_h5
+
+        if not Path(a.curves).is_file():
+            raise UsageError(f"--curves must be an existing RESULT.h5 of a curve fit; got {a.curves}")
+        _check("--c0", a.c0, lambda v: np.isfinite(v) and v > 0, "> 0 (colloids per mL)")
+        _check("--injection-pv", a.injection_pv, lambda v: np.isfinite(v) and 0 < v <= 10, "in (0, 10] (PV)")
+        rr = read_h5(a.curves)
+        if rr.get("kind") != "column_curves":
+            raise UsageError(f"--curves must be a RESULT.h5 written by a column_curves fit; got {a.curves}")
+        curves_values = {k: float(np.asarray(v)) for k, v in rr["values"].items()}
     t0 = time.perf_counter()
     res = run_column(scene, progress=_progress("run column"))
+    if curves_values is not None:
+        from .column.fit import predict_curves
+
+        rows = []
+        for k, is_mm in enumerate(res["ionic_strength_mM"]):
+            row = {"medium": a.medium, "colloid_um": float(scene.colloid_diameter) * 1e6,
+                   "velocity_mday": float(scene.velocity), "IS_mM": float(is_mm), "C0_per_mL": a.c0,
+                   "injection_pv": a.injection_pv}
+            if scene.zeta_colloid is not None:
+                row["zeta_colloid_mV"] = float(res["zeta_colloid_mV"][k])
+            if scene.zeta_collector is not None:
+                row["zeta_collector_mV"] = float(res["zeta_collector_mV"][k])
+            rows.append(row)
+        try:
+            res["curves"] = predict_curves(curves_values, rows)
+        except ValueError as e:
+            raise UsageError(str(e)) from None
     res["wall_time_s"] = time.perf_counter() - t0
     res["model"] = ("Tufenkji-Elimelech eta0 + energy-balance attachment on a rough collector (seed 000) "
                     "+ clean-bed filtration")
@@ -961,12 +1081,30 @@ def cmd_run_column(a):
         fig.tight_layout()
         fig.savefig(a.plot, dpi=120)
         plt.close(fig)
+        if "curves" in res:
+            from .io import atomic_savefig
+
+            fig, (b1, b2) = plt.subplots(1, 2, figsize=(9, 3.6))
+            for rec in res["curves"]:
+                lg = [np.nan if x is None else x for x in rec["btec"]["log10_c_c0"]]
+                b1.plot(rec["btec"]["pore_volumes"], lg, label=f"{rec['IS_mM']:g} mM")
+                b2.plot(np.array(rec["rp"]["depth_m"]) * 100, rec["rp"]["log10_retained_per_segment"], "o-")
+            b1.set_ylim(-6, 0.2)
+            b1.set_xlabel("pore volumes")
+            b1.set_ylabel("log10 C/C0")
+            b1.legend(fontsize=8)
+            b2.set_xlabel("depth (cm)")
+            b2.set_ylabel("log10 retained per 2-cm segment")
+            fig.tight_layout()
+            atomic_savefig(fig, str(a.plot).rsplit(".", 1)[0] + "_curves.png")
+            plt.close(fig)
     if a.json:
         print(json.dumps(_strict_json({k: res[k] for k in ("ionic_strength_mM", "eta0", "alpha", "c_c0_plateau",
                                               "alpha_smooth", "c_c0_plateau_smooth", "barrier_smooth_kT",
                                               "zeta_colloid_mV", "zeta_collector_mV", "eta_D", "eta_I",
                                               "eta_G", "conditions", "wall_time_s")}
-                         | {"result_file": a.out, "plot": a.plot or None})))
+                         | {"result_file": a.out, "plot": a.plot or None}
+                         | ({"curves": res["curves"]} if "curves" in res else {}))))
     else:
         print(f"column: d_p = {scene.colloid_diameter:.3g} m, d_c = {scene.collector_diameter:.3g} m, "
               f"porosity {scene.porosity}, v = {scene.velocity} m/day, L = {scene.length} m; eta0 = "
@@ -1212,6 +1350,16 @@ def build_parser():
     bc.add_argument("--no-demo-fit", action="store_true", help="skip the demo fit (loss/gradient only)")
     bc.add_argument("--json", action="store_true", help="print one JSON object")
     bc.set_defaults(func=cmd_bench_calibration)
+    bco = bsub.add_parser("column", help="column solvers: work-precision chart and stability map",
+                          description="Error in log10 C/C0 and in the retention profile against wall time for the "
+                                      "split scheme over grid sizes and the diffrax method of lines over grids and "
+                                      "tolerances (median of --repeat, spread), and the stability map over cell "
+                                      "Peclet and Damkohler numbers (split vs explicit Euler method of lines).")
+    bco.add_argument("--repeat", type=int, default=3, help="timed repetitions, median taken (default 3)")
+    bco.add_argument("--plot", default=None, help="PNG of the chart and the map")
+    bco.add_argument("--small", action="store_true", help="small grids (a quick check)")
+    bco.add_argument("--json", action="store_true", help="print one JSON object")
+    bco.set_defaults(func=cmd_bench_column)
     bd = bsub.add_parser("dem", help="DEM particle-steps per second (Hooke + friction), LAMMPS side by side",
                          description="Particle-steps per second of the DEM engine (float32, Hookean contact "
                                      "with Coulomb friction and history, periodic box at packing fraction "
@@ -1378,6 +1526,17 @@ def build_parser():
     rc.add_argument("--asperity-radius", type=float, default=None, help="collector asperity radius, m (default 3e-8)")
     rc.add_argument("--coverage", type=float, default=None, help="asperity coverage, fraction (default 0.03)")
     rc.add_argument("--smooth", action="store_true", help="smooth collector (no asperities)")
+    rc.add_argument("--curves", default=None, metavar="RESULT.h5",
+                    help="also the breakthrough-elution curve (0-10 PV) and retention profile (ten 2-cm segments) "
+                         "at each ionic strength, from the physical column model fitted in RESULT.h5 "
+                         "(foulingjax fit calibration/li_columns_btec_rp.toml); the Johnson-lab set-up "
+                         "(0.20 m column, 510 um collectors)")
+    rc.add_argument("--medium", default="glass", choices=("glass", "quartz"),
+                    help="collector medium for --curves (default glass)")
+    rc.add_argument("--c0", type=float, default=3.3e6, help="influent concentration for --curves, colloids per mL "
+                                                            "(default 3.3e6)")
+    rc.add_argument("--injection-pv", type=float, default=3.0, help="pulse length for --curves, pore volumes "
+                                                                    "(default 3)")
     _add_scene_outputs(rc, "column")
     rc.set_defaults(func=cmd_run_column)
     rd = rsub.add_parser("deposition", help="parallel-plate chamber: normalised deposition rate vs ionic strength",

@@ -72,3 +72,20 @@ def _get(obj):
 def read_h5(path):
     with h5py.File(path, "r") as f:
         return _get(f)
+
+
+def atomic_savefig(fig, path, dpi=120):
+    """Save a matplotlib figure through a temporary file in the same directory and a
+    rename, so that an interrupted save never leaves a truncated PNG at ``path``."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(suffix=path.suffix + ".tmp", dir=path.parent)
+    os.close(fd)
+    try:
+        fig.savefig(tmp, dpi=dpi, format=path.suffix.lstrip(".") or "png")
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.remove(tmp)
+        raise
+    return str(path)

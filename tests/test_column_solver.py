@@ -177,3 +177,25 @@ def test_bad_system_is_refused(field, value, match):
     sys = _decay()._replace(**{field: value})
     with pytest.raises(ValueError, match=match):
         solve_split(sys, make_grid(20, 1.0, 2.0))
+
+
+def test_column_bench_small_chart_and_map():
+    from foulingjax.bench.column import run_column_bench
+
+    res = run_column_bench(repeats=1, small=True)
+    split = [r for r in res["work_precision"] if r["scheme"] == "split"]
+    # the error falls with the grid (second order: at least 2x per doubling)
+    errs = [r["err_btec_log10"] for r in split]
+    assert all(e1 > 2 * e2 for e1, e2 in zip(errs, errs[1:])), errs
+    mol = [r for r in res["work_precision"] if r["scheme"] != "split"]
+    assert mol and all(np.isfinite(r["err_btec_log10"]) for r in mol)
+    # the split scheme is stable everywhere; explicit Euler fails where its bound exceeds 2
+    assert all(r["stable"] for r in res["stability"] if r["scheme"] == "split")
+    ex = [r for r in res["stability"] if r["scheme"] != "split"]
+    assert any(not r["stable"] for r in ex)
+    for r in ex:
+        if r["amplification_bound"] < 1.0:
+            assert r["stable"], r
+        if r["amplification_bound"] > 4.0:
+            assert not r["stable"], r
+    assert "cpu" in res["machine"]

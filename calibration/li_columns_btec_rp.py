@@ -1,0 +1,96 @@
+"""Joint fit of the breakthrough-elution curves and retention profiles of every Li
+column (glass and quartz, favourable and unfavourable) with the physical column model
+(shared parameters), then the conventional structures fitted column by column with the
+same objective; writes the per-column figures as JSON.
+
+Run:  python calibration/li_columns_btec_rp.py [--out results/li_columns_btec_rp.json]
+      [--n-cells 100] [--maxiter 25] [--no-structures]
+"""
+
+import argparse
+import json
+import time
+from pathlib import Path
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+jax.config.update("jax_enable_x64", True)
+
+from foulingjax.column.curves import load_curves  # noqa: E402
+from foulingjax.column.fit import CurveObjective, column_metrics, fit_physical, fit_structure  # noqa: E402
+from foulingjax.column.models import STRUCTURES, PhysicalNumerics  # noqa: E402
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--out", default=str(Path(__file__).parent / "results" / "li_columns_btec_rp.json"))
+    ap.add_argument("--n-cells", type=int, default=100)
+    ap.add_argument("--maxiter", type=int, default=25)
+    ap.add_argument("--no-structures", action="store_true")
+    ap.add_argument("--profiles", default="asperity_radius,coverage",
+                    help="comma list of shared parameters to profile ('' for none)")
+    ap.add_argument("--profile-points", type=int, default=5)
+    ap.add_argument("--start", default=None, help="JSON object of start values")
+    a = ap.parse_args(argv)
+    cols = load_curves()
+    obj = CurveObjective(cols, n_cells=a.n_cells)
+    num = PhysicalNumerics()
+    t0 = time.perf_counter()
+    import sys
+
+    res = fit_physical(obj, numerics=num, maxiter=a.maxiter, start=json.loads(a.start) if a.start else None,
+                       progress=lambda it, c: print(f"iteration {it}: chi2 {c:.2f}", file=sys.stderr, flush=True))
+    print(json.dumps(res["values"]), file=sys.stderr, flush=True)
+    v = {k: jnp.asarray(x) for k, x in res["values"].items()}
+    curves = obj.all_curves_physical(v, num)
+    metrics = [column_metrics(obj, i, b, r) for i, (b, r) in enumerate(curves)]
+    for m, (b, r) in zip(metrics, curves):
+        m.update(btec_model=np.asarray(b).tolist(), rp_model=np.asarray(r).tolist())
+    out = {"physical": {k: (x.tolist() if isinstance(x, np.ndarray) else x) for k, x in res.items()},
+           "physical_metrics": metrics, "n_cells": a.n_cells}
+    # forward and gradient wall time of the joint loss
+    f = jax.jit(lambda vv: jnp.sum(obj.residuals_physical(vv, num) ** 2))
+    g = jax.jit(jax.grad(lambda vv: jnp.sum(obj.residuals_physical(vv, num) ** 2)))
+    f(v).block_until_ready(); jax.block_until_ready(g(v))
+    ts = time.perf_counter(); f(v).block_until_ready(); out["loss_s"] = time.perf_counter() - ts
+    ts = time.perf_counter(); jax.block_until_ready(g(v)); out["grad_s"] = time.perf_counter() - ts
+    Path(a.out).parent.mkdir(parents=True, exist_ok=True)
+    Path(a.out).write_text(json.dumps(out, indent=1))
+    if a.profiles:
+        from foulingjax.column.fit import profile_physical
+        from foulingjax.column.models import PHYSICAL_PARAMETERS
+
+        out["profiles"] = {}
+        for name in a.profiles.split(","):
+            lo, hi = PHYSICAL_PARAMETERS[name][1:3]
+            grid = np.geomspace(lo * 1.05, hi / 1.05, a.profile_points)
+            out["profiles"][name] = profile_physical(
+                obj, name, grid, res, numerics=num, maxiter=4,
+                progress=lambda n, g, c: print(f"profile {n} = {g:.3g}: chi2 {c:.2f}", file=sys.stderr, flush=True))
+            tmp = Path(a.out).with_suffix(".tmp")
+            tmp.write_text(json.dumps(out, indent=1))
+            tmp.replace(a.out)
+    print(json.dumps({k: out["physical"][k] for k in ("values", "chi2", "reduced_chi2", "iterations",
+                                                       "wall_time_s")}, indent=1), flush=True)
+    if not a.no_structures:
+        out["structures"] = {}
+        for name in STRUCTURES:
+            rows = []
+            for i in range(len(cols)):
+                vals, chi2 = fit_structure(obj, name, i)
+                b, r = obj.curves_structure(name, {k: jnp.asarray(x) for k, x in vals.items()}, i)
+                m = column_metrics(obj, i, b, r)
+                m.update(chi2=chi2, values=vals, btec_model=np.asarray(b).tolist(), rp_model=np.asarray(r).tolist())
+                rows.append(m)
+            out["structures"][name] = rows
+            tmp = Path(a.out).with_suffix(".tmp")
+            tmp.write_text(json.dumps(out, indent=1))
+            tmp.replace(a.out)
+            print(name, "done", flush=True)
+    print("total", time.perf_counter() - t0)
+
+
+if __name__ == "__main__":
+    main()

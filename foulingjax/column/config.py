@@ -1,0 +1,136 @@
+"""TOML-configured curve fits (``foulingjax fit CONFIG.toml`` with ``kind =
+"column_curves"``) and their result files (read back by ``foulingjax predict``)."""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from pathlib import Path
+
+import jax.numpy as jnp
+import numpy as np
+
+from .curves import load_curves
+from .fit import CurveObjective, column_metrics, fit_physical
+from .models import PHYSICAL_PARAMETERS, PhysicalNumerics
+
+__all__ = ["is_curve_config", "run_curve_fit", "curve_fit_summary", "plot_curve_fit"]
+
+
+def is_curve_config(text):
+    """True for a config whose top-level ``kind`` is ``column_curves``."""
+    try:
+        return tomllib.loads(text).get("kind") == "column_curves"
+    except tomllib.TOMLDecodeError:
+        return False
+
+
+def _numerics(cfg):
+    n = cfg.get("numerics", {})
+    return PhysicalNumerics(n_classes=int(n.get("n_classes", 5)), realizations=int(n.get("realizations", 4)),
+                            points=int(n.get("points", 160)), seed=int(n.get("seed", 0)))
+
+
+def load_curve_fit(config_path, text=None):
+    """(objective, numerics, fixed, start, maxiter, cfg) from a config (validated)."""
+    text = Path(config_path).read_text() if text is None else text
+    cfg = tomllib.loads(text)
+    data = cfg.get("data", {})
+    path = data.get("file")
+    if path is not None:
+        p = Path(config_path).parent / path
+        path = p if p.is_file() else None   # the packaged copy otherwise
+    cols = load_curves(path, **data.get("select", {}))
+    if not cols:
+        raise ValueError(f"[data] select {data.get('select')} matches no column")
+    ob = cfg.get("objective", {})
+    sig = {k: float(ob.get(k, d)) for k, d in (("sigma_btec", 0.25), ("sigma_rp", 0.2),
+                                                 ("sigma_c0_log10", math.log10(2.0)))}
+    for k, v in sig.items():
+        if not (math.isfinite(v) and v > 0):
+            raise ValueError(f"[objective] {k} must be > 0 (log10), got {v!r}")
+    n_cells = int(cfg.get("numerics", {}).get("n_cells", 100))
+    obj = CurveObjective(cols, sigma_btec=sig["sigma_btec"], sigma_rp=sig["sigma_rp"],
+                         sigma_c0=sig["sigma_c0_log10"], n_cells=n_cells)
+    fixed, start = {}, {}
+    for name, spec in cfg.get("parameters", {}).items():
+        if name not in PHYSICAL_PARAMETERS:
+            raise ValueError(f"unknown parameter {name!r}; known: {', '.join(PHYSICAL_PARAMETERS)}")
+        if spec.get("fixed", False):
+            fixed[name] = float(spec["value"])
+        elif "value" in spec:
+            start[name] = float(spec["value"])
+    return obj, _numerics(cfg), fixed, start, int(cfg.get("numerics", {}).get("maxiter", 25)), cfg
+
+
+def run_curve_fit(config_path, maxiter=None, text=None):
+    """Run the fit a config declares; returns the result tree for :func:`foulingjax.io.write_h5`."""
+    text = Path(config_path).read_text() if text is None else text
+    obj, num, fixed, start, mi, cfg = load_curve_fit(config_path, text)
+    res = fit_physical(obj, start=start, fixed=fixed, numerics=num, maxiter=mi if maxiter is None else maxiter)
+    v = {k: jnp.asarray(x) for k, x in res["values"].items()}
+    curves = obj.all_curves_physical(v, num)
+    metrics = [column_metrics(obj, i, b, r) for i, (b, r) in enumerate(curves)]
+    sd = np.sqrt(np.clip(np.diag(res["covariance_log"]), 0, None))
+    params = {}
+    for k, name in enumerate(res["free"]):
+        val = res["values"][name]
+        params[name] = {"value": val, "lower": float(val * math.exp(-2 * sd[k])),
+                        "upper": float(val * math.exp(2 * sd[k])), "unit": PHYSICAL_PARAMETERS[name][3],
+                        "sd_ln": float(sd[k]), "identified": bool(sd[k] < math.log(10.0) / 2)}
+    for name, val in fixed.items():
+        params[name] = {"value": val, "lower": val, "upper": val, "unit": PHYSICAL_PARAMETERS[name][3],
+                        "sd_ln": 0.0, "identified": False}
+    tree = {"kind": "column_curves", "name": cfg.get("name", "column_curves"), "config_path": str(config_path),
+            "config_text": text, "parameters": params, "values": res["values"], "chi2": res["chi2"],
+            "reduced_chi2": res["reduced_chi2"], "n_data": res["n_data"], "converged": res["converged"],
+            "n_evaluations": res["n_evaluations"], "iterations": res["iterations"],
+            "wall_time_s": res["wall_time_s"], "covariance_log": res["covariance_log"],
+            "free": res["free"], "metrics": metrics,
+            "curves": {obj.cols[i].column_id: {"btec_pv": np.asarray(obj.arr["pv"][i]),
+                                               "btec_model": np.asarray(b), "btec_data": np.asarray(obj.arr["btec"][i]),
+                                               "rp_model": np.asarray(r), "rp_data": np.asarray(obj.arr["rp"][i])}
+                       for i, (b, r) in enumerate(curves)}}
+    return tree
+
+
+def curve_fit_summary(tree, result_file):
+    """The CLI's JSON summary of a curve fit."""
+    return {"parameters": {k: {kk: v[kk] for kk in ("value", "lower", "upper", "unit", "identified")}
+                           for k, v in tree["parameters"].items()},
+            "reduced_chi2": tree["reduced_chi2"], "converged": bool(tree["converged"]),
+            "n_evaluations": int(tree["n_evaluations"]), "wall_time_s": float(tree["wall_time_s"]),
+            "result_file": result_file, "metrics": tree["metrics"]}
+
+
+def plot_curve_fit(tree, path):
+    """BTEC and RP, data and model, one panel pair per column."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from .curves import SEGMENT_MIDS_M
+
+    ids = list(tree["curves"])
+    n = len(ids)
+    fig, axes = plt.subplots(n, 2, figsize=(8, 1.8 * n), squeeze=False)
+    for k, cid in enumerate(ids):
+        c = tree["curves"][cid]
+        ax = axes[k, 0]
+        ax.plot(c["btec_pv"], c["btec_data"], "k.", ms=3)
+        ax.plot(c["btec_pv"], c["btec_model"], "C0-")
+        ax.set_ylim(-6, 0.3)
+        ax.set_ylabel(cid, fontsize=7)
+        ax = axes[k, 1]
+        ax.plot(SEGMENT_MIDS_M * 100, c["rp_data"], "ko", ms=3)
+        ax.plot(SEGMENT_MIDS_M * 100, c["rp_model"], "C0-")
+    axes[-1, 0].set_xlabel("pore volumes")
+    axes[-1, 1].set_xlabel("depth (cm)")
+    axes[0, 0].set_title("log10 C/C0")
+    axes[0, 1].set_title("log10 retained per segment")
+    fig.tight_layout()
+    from ..io import atomic_savefig
+    atomic_savefig(fig, path)
+    plt.close(fig)
+    return path

@@ -1,0 +1,352 @@
+"""Joint fits of breakthrough-elution curves and retention profiles.
+
+Objective (one for every model): weighted log residuals
+
+- BTEC, log10 C/C0 after the front (PV > 1.2), standard deviation ``sigma_btec``, on
+  the floored scale log10(C/C0 + QL) for model and data alike, QL = 1e-5 the
+  quantification limit: below it a curve carries no information (favourable columns
+  elute at 1e-4-1e-5 where the model's tail is many decades lower), and the floor keeps
+  those points from outweighing the curve. Non-detects, stored at QL / 2, enter the same
+  way (a model below QL then costs almost nothing: the censoring);
+- RP, log10 colloids per segment, standard deviation ``sigma_rp``, with one level offset
+  delta per column for the influent concentration (known to about a factor of 2: a
+  Gaussian prior of ``sigma_c0`` = log10 2 on delta). delta enters linearly, so it is
+  profiled out in closed form at every evaluation (variable projection: the gradient
+  and Gauss-Newton matrix are those of the profiled objective).
+
+Parameters are mapped to an unconstrained vector by a logit of their log between the
+bounds; the fit is Levenberg-Marquardt on the Jacobian from forward-mode differentiation
+(a handful of parameters and thousands of residuals: forward mode costs a few
+evaluations and no stored trajectory).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from .curves import (COLUMN_AREA, COLUMN_LENGTH, LOG10_QUANTIFICATION_LIMIT, SEGMENT_EDGES, SEGMENT_MIDS_M,
+                     ColumnCurves, peaked)
+from .models import (PHYSICAL_PARAMETERS, PHYSICAL_RETAINED, STRUCTURES, PhysicalNumerics, conditions_of, physical_systems,
+                     structure_systems)
+from .solver import make_grid, segment_integrals, solve_split
+
+__all__ = ["CurveObjective", "levenberg_marquardt", "fit_physical", "fit_structure", "column_metrics",
+           "predict_curves", "profile_physical", "floored"]
+
+LOG10_FLOOR = 1e-12
+
+
+class Bounded:
+    """log-logit transform of named parameters between bounds."""
+
+    def __init__(self, spec):
+        self.names = list(spec)
+        self.lo = np.log(np.array([spec[k][1] for k in self.names], float))
+        self.hi = np.log(np.array([spec[k][2] for k in self.names], float))
+
+    def to_z(self, values):
+        u = (np.log(np.array([values[k] for k in self.names], float)) - self.lo) / (self.hi - self.lo)
+        u = np.clip(u, 1e-6, 1 - 1e-6)
+        return jnp.asarray(np.log(u / (1 - u)))
+
+    def from_z(self, z):
+        u = jax.nn.sigmoid(z)
+        return {k: jnp.exp(self.lo[i] + (self.hi[i] - self.lo[i]) * u[i]) for i, k in enumerate(self.names)}
+
+    def dlogp_dz(self, z):
+        u = jax.nn.sigmoid(z)
+        return (self.hi - self.lo) * u * (1 - u)
+
+
+def _curve_arrays(cols):
+    return dict(
+        pv=[jnp.asarray(c.btec_pv) for c in cols],
+        btec=[jnp.asarray(c.btec_log10) for c in cols],
+        scored=[np.asarray(c.scored) for c in cols],
+        censored=[np.asarray(c.btec_censored) for c in cols],
+        rp=[jnp.asarray(c.rp_log10) for c in cols],
+        log10_scale=[math.log10(c.c0_per_ml * 1e6 * conditions_of(c.medium, c.colloid_um, c.velocity_mday, c.IS_mM,
+                                                                   c.favourable)["porosity"]
+                                * COLUMN_AREA * COLUMN_LENGTH) for c in cols],
+    )
+
+
+def model_curves(systems, weights, grid, pv, log10_scale, retained=None):
+    """(log10 C/C0 at ``pv``, log10 colloids per segment) of a weighted set of systems;
+    ``retained``: the states the retention profile counts (default every state but the
+    bulk)."""
+    sols = [solve_split(s, grid, times=pv, check=False) for s in systems]
+    eff = sum(w * s.effluent for w, s in zip(weights, sols))
+    sl = slice(1, None) if retained is None else np.asarray(retained)
+    ret = sum(w * jnp.sum(s.final[sl], axis=0) for w, s in zip(weights, sols))
+    seg = segment_integrals(ret, SEGMENT_EDGES)
+    return jnp.log10(jnp.maximum(eff, LOG10_FLOOR)), jnp.log10(jnp.maximum(seg, LOG10_FLOOR)) + log10_scale
+
+
+def floored(log10_c):
+    """log10(C/C0 + QL) from log10 C/C0 (the BTEC residual scale, module docstring)."""
+    return jnp.logaddexp(jnp.asarray(log10_c) * math.log(10.0), LOG10_QUANTIFICATION_LIMIT * math.log(10.0)) / \
+        math.log(10.0)
+
+
+class CurveObjective:
+    """The profiled objective over a list of columns (module docstring).
+
+    Args:
+        cols: :class:`~foulingjax.column.curves.ColumnCurves`.
+        sigma_btec, sigma_rp: standard deviations of log10 BTEC and RP points.
+        sigma_c0: prior standard deviation of the RP level offset (log10).
+        n_cells: cells of the column grid (steps per pore volume).
+    """
+
+    def __init__(self, cols, sigma_btec=0.25, sigma_rp=0.2, sigma_c0=math.log10(2.0), n_cells=100,
+                 total_pv=10.0, injection_pv=3.0):
+        self.cols = list(cols)
+        self.sigma_btec, self.sigma_rp, self.sigma_c0 = sigma_btec, sigma_rp, sigma_c0
+        self.grid = make_grid(n_cells, injection_pv, total_pv)
+        self.arr = _curve_arrays(self.cols)
+        self.conds = [conditions_of(c.medium, c.colloid_um, c.velocity_mday, c.IS_mM, c.favourable)
+                      for c in self.cols]
+
+    def offset(self, rp_model, i):
+        """Profiled level offset delta of column i (closed form)."""
+        d = self.arr["rp"][i] - rp_model
+        n = d.shape[0]
+        return jnp.sum(d) / self.sigma_rp**2 / (n / self.sigma_rp**2 + 1.0 / self.sigma_c0**2)
+
+    def column_residuals(self, i, btec_model, rp_model):
+        a = self.arr
+        sc = a["scored"][i]
+        rb = (floored(btec_model) - floored(a["btec"][i])) / self.sigma_btec
+        rb = rb[np.where(sc)[0]]
+        delta = self.offset(rp_model, i)
+        rr = (rp_model + delta - a["rp"][i]) / self.sigma_rp
+        return jnp.concatenate([rb, rr, jnp.reshape(delta / self.sigma_c0, (1,))])
+
+    def curves_physical(self, v, numerics, i):
+        systems, weights = physical_systems(v, self.conds[i], self.grid.n_cells, numerics)
+        return model_curves(systems, weights, self.grid, self.arr["pv"][i], self.arr["log10_scale"][i],
+                            PHYSICAL_RETAINED)
+
+    def all_curves_physical(self, v, numerics):
+        """(log10 BTEC at the data's PV, log10 RP) of every column, all systems solved
+        in one vmapped call (one compilation for any number of columns)."""
+        per = [physical_systems(v, c, self.grid.n_cells, numerics) for c in self.conds]
+        flat = [s for systems, _ in per for s in systems]
+        batch = jax.tree_util.tree_map(lambda *x: jnp.stack(x), *flat)
+        sols = jax.vmap(lambda s: solve_split(s, self.grid, check=False))(batch)
+        out, k = [], 0
+        for i, (systems, weights) in enumerate(per):
+            m = len(systems)
+            w = jnp.asarray(weights)
+            eff = w @ sols.effluent[k:k + m]
+            ret = jnp.einsum("j,jsn->n", w, sols.final[k:k + m][:, np.asarray(PHYSICAL_RETAINED)])
+            k += m
+            b = jnp.interp(self.arr["pv"][i], sols.times[0], eff)
+            seg = segment_integrals(ret, SEGMENT_EDGES)
+            out.append((jnp.log10(jnp.maximum(b, LOG10_FLOOR)),
+                        jnp.log10(jnp.maximum(seg, LOG10_FLOOR)) + self.arr["log10_scale"][i]))
+        return out
+
+    def residuals_physical(self, v, numerics):
+        curves = self.all_curves_physical(v, numerics)
+        return jnp.concatenate([self.column_residuals(i, b, r) for i, (b, r) in enumerate(curves)])
+
+    def curves_structure(self, name, v, i):
+        systems, weights = structure_systems(name, v, 1.0 / v["peclet"], self.grid.n_cells)
+        return model_curves(systems, weights, self.grid, self.arr["pv"][i], self.arr["log10_scale"][i])
+
+
+def levenberg_marquardt(res_fn, z0, maxiter=40, tol=1e-5, lam0=1e-2, progress=None):
+    """Minimise sum(res_fn(z)^2) by Levenberg-Marquardt with a forward-mode Jacobian.
+    Stops when an accepted step lowers chi2 by less than ``tol`` relative (or no
+    damping finds a lower value). ``progress(iteration, chi2)`` is called after each
+    accepted step.
+    Returns (z, chi2, iterations, n_evaluations, converged, J at z)."""
+    f = jax.jit(res_fn)
+    jf = jax.jit(jax.jacfwd(res_fn))
+    z = jnp.asarray(z0, float)
+    r = f(z)
+    chi2 = float(jnp.sum(r**2))
+    lam, n_eval, conv, it = lam0, 1, False, 0
+    J = jf(z)
+    for it in range(1, maxiter + 1):
+        g = J.T @ r
+        A = J.T @ J
+        improved = False
+        for _ in range(12):
+            step = -jnp.linalg.solve(A + lam * jnp.diag(jnp.diag(A) + 1e-12), g)
+            zn = z + step
+            rn = f(zn)
+            n_eval += 1
+            cn = float(jnp.sum(rn**2))
+            if np.isfinite(cn) and cn < chi2:
+                improved = True
+                break
+            lam *= 10.0
+        if not improved:
+            conv = True
+            break
+        rel = (chi2 - cn) / max(chi2, 1e-30)
+        z, r, chi2 = zn, rn, cn
+        if progress is not None:
+            progress(it, chi2)
+        lam = max(lam / 3.0, 1e-9)
+        J = jf(z)
+        if rel < tol:
+            conv = True
+            break
+    return z, chi2, it, n_eval, conv, J
+
+
+def fit_physical(obj: CurveObjective, start=None, fixed=None, numerics=None, maxiter=40, progress=None):
+    """Fit the shared parameters of the physical model to every column of ``obj``.
+
+    Args:
+        start: optional start values (dict); defaults from ``PHYSICAL_PARAMETERS``.
+        fixed: optional {name: value} held fixed.
+    Returns:
+        dict with ``values``, ``chi2``, ``n_data``, ``iterations``, ``n_evaluations``,
+        ``converged``, ``wall_time_s``, ``covariance_log`` (Gauss-Newton covariance of
+        the natural logs of the free parameters, scaled by the reduced chi2 when it
+        exceeds 1) and ``free``.
+    """
+    numerics = PhysicalNumerics() if numerics is None else numerics
+    fixed = dict(fixed or {})
+    spec = {k: v for k, v in PHYSICAL_PARAMETERS.items() if k not in fixed}
+    tr = Bounded(spec)
+    vals = {k: v[0] for k, v in spec.items()}
+    vals.update({k: x for k, x in (start or {}).items() if k in spec})
+
+    def res(z):
+        v = dict(tr.from_z(z))
+        v.update({k: jnp.asarray(x) for k, x in fixed.items()})
+        return obj.residuals_physical(v, numerics)
+
+    t0 = time.perf_counter()
+    z, chi2, it, ne, conv, J = levenberg_marquardt(res, tr.to_z(vals), maxiter=maxiter, progress=progress)
+    wall = time.perf_counter() - t0
+    v = {k: float(x) for k, x in tr.from_z(z).items()}
+    v.update(fixed)
+    n_data = int(J.shape[0]) - len(obj.cols)  # the offset priors are not data
+    dof = max(n_data - len(spec), 1)
+    # Gauss-Newton covariance in z, mapped to ln(parameter) by the transform's slope; a
+    # parameter driven onto a bound (slope ~ 0) gets sd 0 and is reported as at its bound
+    Jz = np.nan_to_num(np.asarray(J))
+    cov_z = np.linalg.pinv(Jz.T @ Jz, rcond=1e-12)
+    dz = np.asarray(tr.dlogp_dz(z))
+    cov = cov_z * dz[:, None] * dz[None, :]
+    red = chi2 / dof
+    cov_scaled = cov * max(red, 1.0)
+    at_bound = [k for k, d in zip(spec, dz) if d < 1e-6 * (tr.hi - tr.lo).max()]
+    return dict(values=v, chi2=chi2, n_data=n_data, reduced_chi2=red, iterations=it, n_evaluations=ne,
+                converged=conv, wall_time_s=wall, covariance_log=cov_scaled, free=list(spec), z=np.asarray(z),
+                at_bounds=at_bound)
+
+
+def fit_structure(obj: CurveObjective, name, i, peclet=150.0, maxiter=40):
+    """Fit the conventional structure ``name`` to column ``i`` of ``obj`` alone (its own
+    parameters; the Peclet number held at ``peclet``). Returns (values, chi2)."""
+    spec = STRUCTURES[name]
+    tr = Bounded(spec)
+
+    def res(z):
+        v = dict(tr.from_z(z))
+        v["peclet"] = jnp.asarray(peclet)
+        b, r = obj.curves_structure(name, v, i)
+        return obj.column_residuals(i, b, r)
+
+    best = None
+    for scale in (1.0, 0.1, 10.0):
+        start = {k: min(max(s[0] * scale, s[1] * 1.01), s[2] * 0.99) for k, s in spec.items()}
+        z, chi2, *_ = levenberg_marquardt(res, tr.to_z(start), maxiter=maxiter)
+        if best is None or chi2 < best[1]:
+            best = (z, chi2)
+    v = {k: float(x) for k, x in tr.from_z(best[0]).items()}
+    v["peclet"] = peclet
+    return v, best[1]
+
+
+def column_metrics(obj: CurveObjective, i, btec_model, rp_model, rp_fine=None):
+    """Fit quality of column i: BTEC RMS (scored points, log10 of C/C0 + QL), RP RMS with
+    the fitted level offset and without it (the C0 as stated), the level offset, the RP
+    shape RMS (after removing the mean residual), peaked flags and peak depths (m)."""
+    a = obj.arr
+    sc = a["scored"][i]
+    eb = np.asarray(floored(btec_model))[sc] - np.asarray(floored(a["btec"][i]))[sc]
+    er = np.asarray(rp_model) - np.asarray(a["rp"][i])
+    data_peak = bool(peaked(a["rp"][i]))
+    model_peak = bool(peaked(rp_model))
+    depth = SEGMENT_MIDS_M
+    prof = np.asarray(rp_model if rp_fine is None else rp_fine[1])
+    pdepth = (depth if rp_fine is None else rp_fine[0])[int(np.argmax(prof))]
+    return dict(column_id=obj.cols[i].column_id, btec_rms=float(np.sqrt(np.mean(eb**2))),
+                rp_rms_raw=float(np.sqrt(np.mean(er**2))), rp_level_offset=float(-np.mean(er)),
+                rp_shape_rms=float(np.sqrt(np.mean((er - er.mean()) ** 2))),
+                peaked_data=data_peak, peaked_model=model_peak,
+                peak_depth_data_m=float(depth[int(np.argmax(np.asarray(a["rp"][i])))]),
+                peak_depth_model_m=float(pdepth))
+
+
+def predict_curves(values, conditions, n_cells=100, numerics=None, n_points=201, injection_pv=3.0,
+                   total_pv=10.0):
+    """The physical model at new conditions: needs nothing from a column but its
+    conditions and C0.
+
+    Args:
+        values: fitted shared parameters (dict).
+        conditions: dicts with ``medium, colloid_um, velocity_mday, IS_mM, C0_per_mL`` and
+            optionally ``injection_pv``, ``zeta_colloid_mV``, ``zeta_collector_mV``,
+            ``chemistry``.
+    Returns:
+        one record per condition: its fields plus ``btec`` {``pore_volumes``,
+        ``log10_c_c0``} on 0-10 PV and ``rp`` {``depth_m``, ``log10_retained_per_segment``}.
+    """
+    numerics = PhysicalNumerics() if numerics is None else numerics
+    out = []
+    v = {k: jnp.asarray(x) for k, x in values.items()}
+    for row in conditions:
+        inj = float(row.get("injection_pv", injection_pv))
+        grid = make_grid(n_cells, inj, total_pv)
+        c = conditions_of(row["medium"], float(row["colloid_um"]), float(row["velocity_mday"]), float(row["IS_mM"]),
+                          row.get("chemistry", "unfavorable") == "favorable", row.get("zeta_colloid_mV"),
+                          row.get("zeta_collector_mV"))
+        c0 = float(row["C0_per_mL"])
+        if not (math.isfinite(c0) and c0 > 0):
+            raise ValueError(f"C0_per_mL must be a finite number > 0 (colloids per mL), got {c0!r}")
+        pv = jnp.linspace(0.0, total_pv, n_points)
+        systems, weights = physical_systems(v, c, n_cells, numerics)
+        scale = math.log10(c0 * 1e6 * c["porosity"] * COLUMN_AREA * COLUMN_LENGTH)
+        b, r = model_curves(systems, weights, grid, pv, scale, PHYSICAL_RETAINED)
+        rec = dict(row)
+        rec["btec"] = {"pore_volumes": np.asarray(pv).tolist(),
+                       "log10_c_c0": [None if x <= math.log10(LOG10_FLOOR) + 1e-9 else float(x) for x in np.asarray(b)]}
+        rec["rp"] = {"depth_m": SEGMENT_MIDS_M.tolist(), "log10_retained_per_segment": np.asarray(r).tolist()}
+        out.append(rec)
+    return out
+
+
+def _unused(cols: list[ColumnCurves]):  # pragma: no cover - typing aid
+    return cols
+
+
+def profile_physical(obj: CurveObjective, name, grid, best, numerics=None, maxiter=6, progress=None):
+    """Profile likelihood of one shared parameter: at each value of ``grid`` the
+    parameter is held and the others re-fitted (Levenberg-Marquardt warm-started from
+    ``best``, the :func:`fit_physical` result). Returns {``values``, ``chi2``}; the
+    2-sigma interval is where chi2 - chi2_min < 4."""
+    numerics = PhysicalNumerics() if numerics is None else numerics
+    out = []
+    start = {k: v for k, v in best["values"].items() if k != name}
+    for g in grid:
+        r = fit_physical(obj, start=start, fixed={name: float(g)}, numerics=numerics, maxiter=maxiter)
+        out.append(r["chi2"])
+        start = {k: v for k, v in r["values"].items() if k != name}
+        if progress is not None:
+            progress(name, g, r["chi2"])
+    return {"values": [float(g) for g in grid], "chi2": out}

@@ -1,0 +1,101 @@
+"""`foulingjax fit` on a column-curves config and `foulingjax predict` on its result, the
+way a user runs them (in-process through the console entry point)."""
+
+import json
+import math
+from pathlib import Path
+
+import pytest
+
+from foulingjax.cli import main
+from foulingjax.io import read_h5
+
+ROOT = Path(__file__).resolve().parents[1]
+
+SMALL_CONFIG = """
+name = "small_curves"
+kind = "column_curves"
+[data]
+file = "{data}"
+select = {{ medium = "glass", velocity_mday = 4.0 }}
+[objective]
+sigma_btec = 0.25
+sigma_rp = 0.2
+[numerics]
+n_cells = 20
+n_classes = 3
+realizations = 2
+points = 60
+maxiter = 1
+[parameters.peclet]
+value = 150.0
+fixed = true
+"""
+
+
+def _write_config(tmp_path):
+    data = ROOT / "calibration" / "data" / "johnson_columns_li.csv"
+    cfg = tmp_path / "small.toml"
+    cfg.write_text(SMALL_CONFIG.format(data=data))
+    return cfg
+
+
+def test_curve_fit_and_predict_commands(tmp_path, capsys):
+    cfg = _write_config(tmp_path)
+    out = tmp_path / "R.h5"
+    assert main(["fit", str(cfg), "--out", str(out), "--json"]) == 0
+    summary = json.loads(capsys.readouterr().out)
+    for k in ("parameters", "reduced_chi2", "converged", "n_evaluations", "wall_time_s", "result_file"):
+        assert k in summary
+    assert summary["parameters"]["peclet"]["value"] == 150.0
+    assert all(math.isfinite(p["value"]) for p in summary["parameters"].values())
+    assert math.isfinite(summary["reduced_chi2"])
+    assert len(summary["metrics"]) == 4   # glass at 4 m/day: E (favourable), L, O, R
+    r = read_h5(out)
+    assert r["kind"] == "column_curves"
+    assert Path(str(out).rsplit(".", 1)[0] + ".png").is_file()
+
+    cond = tmp_path / "c.csv"
+    cond.write_text("medium,colloid_um,velocity_mday,IS_mM,C0_per_mL,injection_pv\n"
+                    "quartz,1.1,4.0,6.0,3.3e6,\n"
+                    "glass,2.0,8.0,20.0,3.0e6,2\n")
+    assert main(["predict", str(out), str(cond), "--json"]) == 0
+    recs = json.loads(capsys.readouterr().out)
+    assert [x["medium"] for x in recs] == ["quartz", "glass"]
+    for x in recs:
+        assert x["btec"]["pore_volumes"][0] == 0.0 and x["btec"]["pore_volumes"][-1] == 10.0
+        assert len(x["rp"]["depth_m"]) == 10 and len(x["rp"]["log10_retained_per_segment"]) == 10
+        assert abs(x["rp"]["depth_m"][0] - 0.01) < 1e-12 and abs(x["rp"]["depth_m"][-1] - 0.19) < 1e-12
+
+
+@pytest.mark.parametrize("csv_text, match", [
+    ("medium,colloid_um,velocity_mday,IS_mM\nglass,1.1,4,6\n", "C0_per_mL"),
+    ("medium,colloid_um,velocity_mday,IS_mM,C0_per_mL\nsand,1.1,4,6,3e6\n", "medium"),
+    ("medium,colloid_um,velocity_mday,IS_mM,C0_per_mL\nglass,1.1,4,-6,3e6\n", "IS_mM"),
+    ("medium,colloid_um,velocity_mday,IS_mM,C0_per_mL,injection_pv\nglass,1.1,4,6,3e6,2.987\n", "injection_pv"),
+])
+def test_predict_refuses_bad_conditions(tmp_path, capsys, csv_text, match):
+    # a result file is needed; a tiny one is written by hand (values only)
+    from foulingjax.column.models import PHYSICAL_PARAMETERS
+    from foulingjax.io import write_h5
+
+    out = tmp_path / "R.h5"
+    write_h5(out, {"kind": "column_curves", "config_path": "x.toml",
+                   "config_text": "kind = 'column_curves'\n[numerics]\nn_cells = 20\nn_classes = 3\n"
+                                  "realizations = 2\npoints = 60\n",
+                   "values": {k: v[0] for k, v in PHYSICAL_PARAMETERS.items()}})
+    cond = tmp_path / "c.csv"
+    cond.write_text(csv_text)
+    assert main(["predict", str(out), str(cond), "--json"]) == 2
+    err = capsys.readouterr().err
+    assert match in err and "Traceback" not in err
+
+
+@pytest.mark.slow
+def test_shipped_curve_config_fits_and_predicts(tmp_path, capsys):
+    out = tmp_path / "R.h5"
+    cfg = ROOT / "calibration" / "li_columns_btec_rp.toml"
+    assert main(["fit", str(cfg), "--out", str(out), "--json", "--maxiter", "2"]) == 0
+    summary = json.loads(capsys.readouterr().out)
+    assert len(summary["metrics"]) == 18
+    assert all(math.isfinite(p["value"]) for p in summary["parameters"].values())
