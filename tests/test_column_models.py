@@ -23,7 +23,7 @@ SMALL = dict(n_classes=3, realizations=2, points=80, k_max=40)
 
 def _two_columns():
     cols = {c.column_id: c for c in load_curves()}
-    return [cols["glass-R"], cols["quartz-E"]]
+    return [cols["glass-R"], cols["quartz-E"]]   # one unfavourable, one favourable
 
 
 def test_data_file_holds_the_li_columns():
@@ -62,7 +62,7 @@ def test_favourable_plateau_is_clean_bed_filtration():
 
 
 def test_physical_observable_gradient_matches_central_differences():
-    obj = CurveObjective(_two_columns(), n_cells=40)
+    obj = CurveObjective(_two_columns(), n_cells=20)
     num = PhysicalNumerics(**SMALL)
     tr = Bounded(PHYSICAL_PARAMETERS)
     z0 = tr.to_z({k: x[0] for k, x in PHYSICAL_PARAMETERS.items()})
@@ -115,7 +115,7 @@ def test_prediction_needs_only_conditions_and_c0():
     rows = [{"medium": "quartz", "colloid_um": 1.1, "velocity_mday": 4.0, "IS_mM": 6.0, "C0_per_mL": 3.3e6},
             {"medium": "glass", "colloid_um": 2.0, "velocity_mday": 8.0, "IS_mM": 20.0, "C0_per_mL": 3e6,
              "injection_pv": 2.0}]
-    recs = predict_curves(v, rows, n_cells=40, numerics=PhysicalNumerics(**SMALL))
+    recs = predict_curves(v, rows, n_cells=20, numerics=PhysicalNumerics(**SMALL))
     assert [r["medium"] for r in recs] == ["quartz", "glass"]
     for r, row in zip(recs, rows):
         pv = np.array(r["btec"]["pore_volumes"])

@@ -179,6 +179,7 @@ def test_bad_system_is_refused(field, value, match):
         solve_split(sys, make_grid(20, 1.0, 2.0))
 
 
+@pytest.mark.slow
 def test_column_bench_small_chart_and_map():
     from foulingjax.bench.column import run_column_bench
 
@@ -199,3 +200,15 @@ def test_column_bench_small_chart_and_map():
         if r["amplification_bound"] > 4.0:
             assert not r["stable"], r
     assert "cpu" in res["machine"]
+
+
+def test_stability_map_split_everywhere_explicit_euler_where_its_bound_allows():
+    from foulingjax.bench.column import stability_map
+
+    rows = stability_map(peclet_cell=(0.1, 10.0), damkohler_cell=(0.1, 10.0), n_cells=20, courants=(0.5,))
+    assert all(r["stable"] for r in rows if r["scheme"] == "split")
+    ex = [r for r in rows if r["scheme"] != "split"]
+    # forward Euler at Courant 0.5: positive (bounded) exactly where its coefficient bound
+    # dt (2 D / dx^2 + v / dx + k) is below 1 (0.665 at Pe_cell 10, Da_cell 0.1; 7-17 elsewhere)
+    for r in ex:
+        assert r["stable"] == (r["amplification_bound"] < 1.0), r

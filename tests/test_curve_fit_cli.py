@@ -17,7 +17,7 @@ name = "small_curves"
 kind = "column_curves"
 [data]
 file = "{data}"
-select = {{ medium = "glass", velocity_mday = 4.0 }}
+select = {{ medium = "glass", velocity_mday = 4.0, chemistry = "{chem}" }}
 [objective]
 sigma_btec = 0.25
 sigma_rp = 0.2
@@ -33,15 +33,19 @@ fixed = true
 """
 
 
-def _write_config(tmp_path):
+def _write_config(tmp_path, chem):
     data = ROOT / "calibration" / "data" / "johnson_columns_li.csv"
     cfg = tmp_path / "small.toml"
-    cfg.write_text(SMALL_CONFIG.format(data=data))
+    cfg.write_text(SMALL_CONFIG.format(data=data, chem=chem))
     return cfg
 
 
-def test_curve_fit_and_predict_commands(tmp_path, capsys):
-    cfg = _write_config(tmp_path)
+# the favourable column alone (glass E) compiles no rough-surface kernel: the small run in
+# the default suite; the unfavourable set (L, O, R) is the slow one
+@pytest.mark.parametrize("chem, n_cols", [("favorable", 1),
+                                          pytest.param("unfavorable", 3, marks=pytest.mark.slow)])
+def test_curve_fit_and_predict_commands(tmp_path, capsys, chem, n_cols):
+    cfg = _write_config(tmp_path, chem)
     out = tmp_path / "R.h5"
     assert main(["fit", str(cfg), "--out", str(out), "--json"]) == 0
     summary = json.loads(capsys.readouterr().out)
@@ -50,15 +54,15 @@ def test_curve_fit_and_predict_commands(tmp_path, capsys):
     assert summary["parameters"]["peclet"]["value"] == 150.0
     assert all(math.isfinite(p["value"]) for p in summary["parameters"].values())
     assert math.isfinite(summary["reduced_chi2"])
-    assert len(summary["metrics"]) == 4   # glass at 4 m/day: E (favourable), L, O, R
+    assert len(summary["metrics"]) == n_cols
     r = read_h5(out)
     assert r["kind"] == "column_curves"
     assert Path(str(out).rsplit(".", 1)[0] + ".png").is_file()
 
     cond = tmp_path / "c.csv"
-    cond.write_text("medium,colloid_um,velocity_mday,IS_mM,C0_per_mL,injection_pv\n"
-                    "quartz,1.1,4.0,6.0,3.3e6,\n"
-                    "glass,2.0,8.0,20.0,3.0e6,2\n")
+    cond.write_text("medium,colloid_um,velocity_mday,IS_mM,C0_per_mL,injection_pv,chemistry\n"
+                    "quartz,1.1,4.0,6.0,3.3e6,,favorable\n"
+                    "glass,2.0,8.0,20.0,3.0e6,2,favorable\n")
     assert main(["predict", str(out), str(cond), "--json"]) == 0
     recs = json.loads(capsys.readouterr().out)
     assert [x["medium"] for x in recs] == ["quartz", "glass"]

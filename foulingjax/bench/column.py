@@ -10,8 +10,10 @@ Stability map: the split scheme integrates advection by an exact shift, dispersi
 exchange by exact exponentials, so it has no step limit; it is run over cell Peclet
 numbers v dx / D and cell Damkohler numbers k dx / v spanning 1e-2..1e2 and checked for a
 bounded, non-negative, mass-conserving answer. The explicit method of lines (forward
-Euler at a fixed step) is run over the same map at Courant numbers 0.5 and 1: it fails
-where dt (2 D / dx^2 + v / dx + k) exceeds 2, the limit its amplification factor sets.
+Euler at a fixed step) is run over the same map at Courant numbers 0.5 and 1: it loses
+positivity and boundedness (here: "fails") where dt (2 D / dx^2 + v / dx + k_out) exceeds
+1, the limit below which every coefficient of its update is non-negative (reported as
+``amplification_bound``; 1.3 k is the total outflow rate of the bulk state here).
 """
 
 from __future__ import annotations
