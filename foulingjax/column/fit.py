@@ -30,7 +30,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from .curves import (COLUMN_AREA, COLUMN_LENGTH, LOG10_QUANTIFICATION_LIMIT, SEGMENT_EDGES, SEGMENT_MIDS_M,
-                     ColumnCurves, peaked)
+                     peaked)
 from .models import (PHYSICAL_PARAMETERS, PHYSICAL_RETAINED, STRUCTURES, PhysicalNumerics, conditions_of, physical_systems,
                      structure_systems)
 from .solver import make_grid, segment_integrals, solve_split
@@ -329,10 +329,6 @@ def predict_curves(values, conditions, n_cells=100, numerics=None, n_points=201,
         rec["rp"] = {"depth_m": SEGMENT_MIDS_M.tolist(), "log10_retained_per_segment": np.asarray(r).tolist()}
         out.append(rec)
     return out
-
-
-def _unused(cols: list[ColumnCurves]):  # pragma: no cover - typing aid
-    return cols
 
 
 def profile_physical(obj: CurveObjective, name, grid, best, numerics=None, maxiter=6, progress=None):

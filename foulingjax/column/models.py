@@ -159,9 +159,6 @@ def structure_systems(name, v, dispersion, n_cells):
     raise ValueError(f"structure must be one of {sorted(STRUCTURES)}, got {name!r}")
 
 
-_GH = np.polynomial.hermite_e.hermegauss(5)   # nodes and weights for N(0, 1)
-
-
 class PhysicalNumerics:
     """Static numerics of the physical model: Gauss-Hermite classes, Monte Carlo draws of
     the asperity positions (common random numbers, fixed seed), barrier scan points."""
