@@ -103,3 +103,16 @@ def test_shipped_curve_config_fits_and_predicts(tmp_path, capsys):
     summary = json.loads(capsys.readouterr().out)
     assert len(summary["metrics"]) == 18
     assert all(math.isfinite(p["value"]) for p in summary["parameters"].values())
+
+
+def test_run_column_curves_refuses_a_result_that_is_not_a_curve_fit(tmp_path, capsys):
+    from foulingjax.io import write_h5
+
+    bad = tmp_path / "other.h5"
+    write_h5(bad, {"kind": "resuspension"})
+    assert main(["run", "column", "--ionic-strength", "6", "--curves", str(bad), "--out", str(tmp_path / "c.h5")]) == 2
+    assert "--curves" in capsys.readouterr().err
+    assert main(["run", "column", "--ionic-strength", "6", "--curves", str(tmp_path / "missing.h5"),
+                 "--out", str(tmp_path / "c.h5")]) == 2
+    assert main(["run", "column", "--ionic-strength", "6", "--curves", str(bad), "--c0", "-1",
+                 "--out", str(tmp_path / "c.h5")]) == 2
