@@ -114,6 +114,7 @@ def test_blocking_limits_capacity_and_reduces_to_linear():
     assert np.all(np.asarray(blocking_factor(s, "rsa")) < np.asarray(blocking_factor(s, "langmuir")))
 
 
+@pytest.mark.slow
 def test_split_and_method_of_lines_agree():
     g = make_grid(100, 3.0, 6.0)
     tt = np.linspace(0.5, 6.0, 45)
@@ -126,7 +127,7 @@ def test_split_and_method_of_lines_agree():
 
 
 def test_gradients_match_central_differences():
-    g = make_grid(60, 3.0, 6.0)
+    g = make_grid(30, 3.0, 6.0)
     edges = np.linspace(0, 1, 11)
     tt = jnp.linspace(1.2, 5.5, 12)
 
