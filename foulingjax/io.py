@@ -32,22 +32,31 @@ def _put(group, key, value):
         group.create_dataset(key, data=np.asarray(value))
 
 
-def write_h5(path, tree: dict):
-    """Write a nested dict (arrays, numbers, strings, lists of strings/dicts)."""
+def _atomic_write(path, suffix, write):
+    """Call ``write(tmp)`` on a temporary file in the directory of ``path``, then rename
+    it onto ``path``: an interrupted write never leaves a truncated file there."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(suffix=".h5.tmp", dir=path.parent)
+    fd, tmp = tempfile.mkstemp(suffix=suffix, dir=path.parent)
     os.close(fd)
     try:
-        with h5py.File(tmp, "w") as f:
-            for k, v in tree.items():
-                _put(f, k, v)
+        write(tmp)
         os.replace(tmp, path)
     except BaseException:
         if os.path.exists(tmp):
             os.remove(tmp)
         raise
     return str(path)
+
+
+def write_h5(path, tree: dict):
+    """Write a nested dict (arrays, numbers, strings, lists of strings/dicts)."""
+    def write(tmp):
+        with h5py.File(tmp, "w") as f:
+            for k, v in tree.items():
+                _put(f, k, v)
+
+    return _atomic_write(path, ".h5.tmp", write)
 
 
 def _get(obj):
@@ -77,15 +86,6 @@ def read_h5(path):
 def atomic_savefig(fig, path, dpi=120):
     """Save a matplotlib figure through a temporary file in the same directory and a
     rename, so that an interrupted save never leaves a truncated PNG at ``path``."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(suffix=path.suffix + ".tmp", dir=path.parent)
-    os.close(fd)
-    try:
-        fig.savefig(tmp, dpi=dpi, format=path.suffix.lstrip(".") or "png")
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.remove(tmp)
-        raise
-    return str(path)
+    suffix = Path(path).suffix
+    return _atomic_write(path, suffix + ".tmp",
+                         lambda tmp: fig.savefig(tmp, dpi=dpi, format=suffix.lstrip(".") or "png"))
