@@ -1586,7 +1586,11 @@ def build_parser():
                         description="Attachment efficiency and breakthrough plateau at the conditions of "
                                     "CONDITIONS.csv (columns medium, colloid_um, velocity_mday, IS_mM; optional "
                                     "zeta_colloid_mV, zeta_collector_mV where the source has no measured zeta), with "
-                                    "2-sigma bounds from the fit's covariance; prints a JSON list.")
+                                    "2-sigma bounds from the fit's covariance; prints a JSON list. For a "
+                                    "column-curves result (kind = column_curves) CONDITIONS.csv also needs "
+                                    "C0_per_mL (colloids per mL; optional injection_pv, chemistry) and each record "
+                                    "holds btec.{pore_volumes, log10_c_c0} (0-10 PV) and rp.{depth_m, "
+                                    "log10_retained_per_segment} (segment mid-depths 0.01-0.19 m).")
     pr.add_argument("result", help="RESULT.h5 written by foulingjax fit")
     pr.add_argument("conditions", help="CONDITIONS.csv")
     # the contract is `predict RESULT.h5 CONDITIONS.csv --json`: JSON is the only
