@@ -12,7 +12,7 @@ import jax
 import numpy as np
 import pytest
 
-from foulingjax.scenes.pore_clogging import CapController, PoreScene, run_pore_clogging
+from foulingjax.scenes.pore_clogging import PoreScene, run_pore_clogging
 
 
 @pytest.fixture(autouse=True)
@@ -92,19 +92,6 @@ def test_the_command_notes_a_k_over_k0_above_one():
     # a deposit only lowers the conductance; a held repulsive suspension can raise it
     assert note([1.0, 0.9, 0.5]) == "" and note([1.0, 1.005]) == ""
     assert "1.08 > 1" in note([1.0, 1.08, 1.02]) and "inlet" in note([1.0, 1.08])
-
-
-def test_cap_controller_rule():
-    c = CapController(tolerance=0.01, calm=3, max_halvings=2)
-    assert c.judge(10, 1000) == (True, 1.0)          # 1 %: at the tolerance, accepted
-    assert c.judge(11, 1000) == (False, 0.5)         # above it: rerun at half the step
-    assert c.judge(11, 1000) == (False, 0.25)
-    assert c.judge(500, 1000) == (True, 0.25)        # the smallest step: accepted, capped
-    assert [c.judge(0, 1000) for _ in range(3)] == [(True, 0.25), (True, 0.25), (True, 0.5)]
-    assert c.judge(1, 1000) == (True, 0.5)           # a capped step restarts the calm count
-    assert [c.judge(0, 1000) for _ in range(6)][-1] == (True, 1.0)
-    assert [c.judge(0, 1000) for _ in range(6)][-1] == (True, 1.0)  # never above dt
-    assert c.rejected == 2
 
 
 @pytest.mark.slow

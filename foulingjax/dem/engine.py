@@ -57,6 +57,7 @@ __all__ = ["expected_neighbors", "Particles", "DEMState", "ForceField", "Drag", 
            "make_neighbor_fn", "init_state", "make_force_fn", "velocity_verlet",
            "overdamped", "simulate", "remap_history", "check_timestep", "kinetic_energy",
            "contact_time", "StabilityError", "NeighborOverflowError", "stick", "make_runner", "run_checked",
+           "reallocate",
            "NeighborFns"]
 
 
@@ -426,6 +427,25 @@ def remap_history(old_idx, old_hist, old_touch, new_idx):
     h = jnp.stack([jnp.take_along_axis(old_hist[c], src, axis=1) for c in range(3)])
     t = jnp.take_along_axis(old_touch, src, axis=1)
     return jnp.where(has, h, 0.0), t & has
+
+
+def reallocate(neighbor_fn, state, extra_capacity=4):
+    """Reallocate the neighbour list outside ``jit`` at the state's positions with
+    ``extra_capacity`` more slots per particle than the allocation rule gives, and move
+    every pair's tangential history and contact flag to its new slot.
+
+    Returns:
+        (state with ``history``, ``touching`` and ``idx`` on the new list, new nbrs).
+
+    Raises:
+        NeighborOverflowError: if even the fresh allocation overflows its cell list.
+    """
+    new = neighbor_fn.allocate(state.position, extra_capacity=int(extra_capacity))
+    if bool(new.did_buffer_overflow):
+        raise NeighborOverflowError("the cell list overflowed at allocation: particles are packed "
+                                    "denser than the neighbour builder allows")
+    h, t = remap_history(state.idx, state.history, state.touching, new.idx)
+    return state._replace(history=h, touching=t, idx=new.idx), new
 
 
 def _wrap(d, length):
@@ -805,9 +825,8 @@ def run_checked(runner, neighbor_fn: NeighborFns, state: DEMState, nbrs, n_block
     when a skin violation survived a rebuild."""
     st1, nb1, bad = runner(state, nbrs, n_blocks)
     if bool(nb1.did_buffer_overflow):
-        new = neighbor_fn.allocate(state.position, extra_capacity=4)
-        h, t = remap_history(state.idx, state.history, state.touching, new.idx)
-        return state._replace(history=h, touching=t, idx=new.idx), new, False
+        state, new = reallocate(neighbor_fn, state, extra_capacity=4)
+        return state, new, False
     if bool(bad):
         raise StabilityError(f"{label}: particles crossed skin/2 within one block; reduce dt")
     return st1, nb1, True
@@ -835,12 +854,7 @@ def simulate(step_fn, state: DEMState, nbrs, neighbor_fn: NeighborFns, box, n_st
             if realloc > max_reallocations:
                 raise NeighborOverflowError(
                     f"neighbour list overflowed {realloc} times; raise capacity_multiplier")
-            new = neighbor_fn.allocate(state.position, extra_capacity=2 + nbrs.idx.shape[1] // 4)
-            if bool(new.did_buffer_overflow):
-                raise NeighborOverflowError("cell list overflow at allocation")
-            h, t = remap_history(state.idx, state.history, state.touching, new.idx)
-            state = state._replace(history=h, touching=t, idx=new.idx)
-            nbrs = new
+            state, nbrs = reallocate(neighbor_fn, state, extra_capacity=2 + nbrs.idx.shape[1] // 4)
             continue
         if bool(bad):
             raise StabilityError(

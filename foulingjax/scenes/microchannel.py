@@ -35,10 +35,11 @@ import jax.numpy as jnp
 import numpy as np
 
 from .. import dem
+from .. import simulation as sim
 from ..dem import darcy
 from ..interactions import contact as ck
 
-__all__ = ["MicrochannelScene", "run_microchannel"]
+__all__ = ["MicrochannelScene", "MicrochannelResult", "run_microchannel"]
 
 
 @dataclass(frozen=True)
@@ -102,6 +103,22 @@ def _clusters(n, bonds):
 
 
 def run_microchannel(s: MicrochannelScene, progress=None):
+    """Run the microchannel scene on the simulation layer
+    (:func:`foulingjax.simulation.simulate`).
+
+    Args:
+        s: the :class:`MicrochannelScene` (SI units).
+        progress: optional ``progress(done, total)`` callback.
+
+    Returns:
+        :class:`MicrochannelResult`: series against the injected channel volumes
+        (``v_inj``, ``n_attached``, ``n_in_channel``, ``k_over_k0``, ``n_bonds``), the
+        coordination and aggregate-size histograms, snapshots and run statistics.
+
+    Raises:
+        StabilityError: when the velocity-Verlet step (``dt_fraction`` of the JKR contact
+            time) exceeds the particle relaxation time.
+    """
     s.validate()
     t0 = time.perf_counter()
     a = 0.5 * s.particle_diameter
@@ -115,24 +132,16 @@ def run_microchannel(s: MicrochannelScene, progress=None):
     tc = dem.contact_time(law, a / 2, m / 2)
     dt = s.dt_fraction * tc
     tau_p = m / (6 * math.pi * s.viscosity * a)
-    if dt > tau_p:
-        raise dem.StabilityError(f"dt = {dt:.3g} s exceeds the particle relaxation time {tau_p:.3g} s")
+    sim.check_step_limits(dt, {"particle relaxation time": (tau_p, 1.0)}, "microchannel")
     # the channel axis is x, centred in a periodic box with room for the reservoir
     dc = float(ck.jkr_critical_overlap(gamma, a / 2, e_star))
     cutoff = 2 * a + 2 * dc
     skin = 0.5 * a
     spacing = cutoff + skin + 0.5 * a
     side = 2 * R + 2 * spacing
-    per_plane = max(1, int(side // spacing)) ** 2
-    n_planes = -(-n // per_plane)
-    x_res0 = L + spacing
-    box = (x_res0 + n_planes * spacing + spacing, side, side)
+    park, x_last = sim.park_lattice(n, L + spacing, side, side, spacing, pitch=spacing)
+    box = (x_last + spacing, side, side)
     c = 0.5 * side
-    k1 = max(1, int(side // spacing))
-    ids = np.arange(n)
-    park = np.stack([x_res0 + (ids // per_plane) * spacing,
-                     ((ids % per_plane) // k1 + 0.5) * spacing,
-                     ((ids % per_plane) % k1 + 0.5) * spacing], 1)
     walls = (dem.CylinderChannel(R, axis=0, center=(c, c)),)
 
     def fluid_velocity(x, _):
@@ -151,7 +160,8 @@ def run_microchannel(s: MicrochannelScene, progress=None):
     init, step = dem.velocity_verlet(field_, box, shift, parts, dt, freeze_on_wall=True)
     # a block spans ~ the time the fastest particle needs to move skin/4
     block = int(max(10, min(2000, 0.25 * skin / (2 * s.mean_velocity * dt))))
-    runner = dem.make_runner(step, nfn, box, block)
+    system = sim.ParticleSystem(dem.make_runner(step, nfn, box, block), nfn, dt, block, reinit=init,
+                                label="microchannel")
 
     # diagnostic Darcy grid over the tube's bounding box
     ng = max(4, int(round(2 * R / (2 * a))))
@@ -172,68 +182,38 @@ def run_microchannel(s: MicrochannelScene, progress=None):
         return darcy.darcy_solve(perm, grid, viscosity=s.viscosity, tol=1e-8).permeability
 
     k0 = float(perm_ratio(pos0, jnp.zeros(n)))
-    rng = np.random.default_rng(s.seed)
-    t_inj = vol / (s.volume_fraction * math.pi * (R - a) ** 2 * s.mean_velocity)
+
+    def sample(rng):
+        r = (R - 1.05 * a) * math.sqrt(rng.uniform())
+        th = rng.uniform(0, 2 * math.pi)
+        return (np.array([1.05 * a, c + r * math.cos(th), c + r * math.sin(th)]),
+                np.array([2 * s.mean_velocity * (1 - r**2 / R**2), 0.0, 0.0]))
+
+    injection = sim.Injection(vol / (s.volume_fraction * math.pi * (R - a) ** 2 * s.mean_velocity), sample,
+                              2.05 * a, tries=50, patience=50)
     t_end = s.v_inj_max * L / s.mean_velocity
-    t, next_inj, next_slot = 0.0, 0.0, 0
-    series = {k: [] for k in ("v_inj", "n_attached", "n_in_channel", "k_over_k0", "n_bonds")}
-    snaps, snap_v = [], []
-    snap_times = list(np.linspace(0, t_end, s.snapshots + 1)[1:]) if s.snapshots else []
-    stop = "v_inj_max"
-    while t < t_end:
-        pos = np.array(st.position)
-        vel = np.array(st.velocity)
-        act = np.array(st.active)
-        fix = np.array(st.fixed)
-        changed = False
-        while next_inj <= t + block * dt:
-            free = np.nonzero(~act)[0]
-            if len(free) == 0:
-                stop = "n_max"
-                break
-            slot = free[0] if next_slot >= n else next_slot
-            for _ in range(50):
-                r = (R - 1.05 * a) * math.sqrt(rng.uniform())
-                th = rng.uniform(0, 2 * math.pi)
-                cand = np.array([1.05 * a, c + r * math.cos(th), c + r * math.sin(th)])
-                if act.sum() == 0 or np.min(np.sum((pos[act] - cand) ** 2, 1)) > (2.05 * a) ** 2:
-                    break
-            else:
-                next_inj += t_inj
-                continue
-            pos[slot] = cand
-            vel[slot] = [2 * s.mean_velocity * (1 - r**2 / R**2), 0.0, 0.0]
-            act[slot], fix[slot] = True, False
-            next_slot = max(next_slot, slot + 1)
-            next_inj += t_inj
-            changed = True
-        if stop == "n_max":
-            break
-        out = act & (pos[:, 0] > L)
-        if out.any():
-            pos[out], vel[out] = park[out], 0.0
-            act[out], fix[out] = False, False
-            changed = True
-        if changed:
-            st = init(st._replace(position=jnp.asarray(pos), velocity=jnp.asarray(vel),
-                                  active=jnp.asarray(act), fixed=jnp.asarray(fix)))
-        st, nbrs, ok = dem.run_checked(runner, nfn, st, nbrs, 1, "microchannel")
-        if not ok:
-            continue
-        t += block * dt
-        act = np.asarray(st.active)
-        fixed_np = np.asarray(st.fixed) & act
-        series["v_inj"].append(s.mean_velocity * t / L)
-        series["n_attached"].append(int(fixed_np.sum()))
-        series["n_in_channel"].append(int(act.sum()))
-        series["n_bonds"].append(int(np.asarray(st.touching).sum()) // 2)
-        series["k_over_k0"].append(float(perm_ratio(st.position, jnp.asarray(fixed_np, float))) / k0)
-        if snap_times and t >= snap_times[0]:
-            snap_times.pop(0)
-            snaps.append(np.where(act[:, None], np.asarray(st.position), np.nan))
-            snap_v.append(s.mean_velocity * t / L)
-        if progress:
-            progress(min(int(100 * t / t_end), 100), 100)
+
+    def v_inj(st_, info):
+        return s.mean_velocity * info["t"] / L
+
+    def fixed_of(st_):
+        return np.asarray(st_.fixed) & np.asarray(st_.active)
+
+    series = sim.SaveSeries({
+        "v_inj": v_inj, "n_attached": lambda st_, info: int(fixed_of(st_).sum()),
+        "n_in_channel": lambda st_, info: int(np.asarray(st_.active).sum()),
+        "k_over_k0": lambda st_, info: float(perm_ratio(st_.position, jnp.asarray(fixed_of(st_), float))) / k0,
+        "n_bonds": lambda st_, info: int(np.asarray(st_.touching).sum()) // 2})
+    snapshots = sim.SaveAt(
+        list(np.linspace(0, t_end, s.snapshots + 1)[1:]) if s.snapshots else [],
+        {"positions": lambda st_, info: np.where(np.asarray(st_.active)[:, None], np.asarray(st_.position), np.nan),
+         "v_inj": v_inj})
+    sol = sim.simulate(system, st, nbrs, t_end, events=(injection, sim.Outlet(L, park)),
+                       save=(series, snapshots), rng=np.random.default_rng(s.seed), progress=progress)
+    st = sol.state
+    stop = {"t_end": "v_inj_max"}.get(sol.stop_reason, sol.stop_reason)
+    snaps, snap_v = sol.saved["snapshots"]["positions"], sol.saved["snapshots"]["v_inj"]
+    series = sol.series("series")
     act = np.asarray(st.active)
     idx = np.asarray(st.idx)
     touch = np.asarray(st.touching)
@@ -242,7 +222,7 @@ def run_microchannel(s: MicrochannelScene, progress=None):
     roots = _clusters(n, bonds)
     sizes = np.bincount(np.bincount([roots[i] for i in range(n) if act[i]]))[1:] if act.any() else np.zeros(0)
     kk = np.asarray(series["k_over_k0"])
-    out = {k: np.asarray(v) for k, v in series.items()}
+    out = MicrochannelResult(series)
     out.update({
         "additional_resistance": 1.0 / np.maximum(kk, 1e-12) - 1.0,
         "coordination_histogram": np.bincount(coord, minlength=7)[:7] if len(coord) else np.zeros(7, int),
@@ -251,7 +231,7 @@ def run_microchannel(s: MicrochannelScene, progress=None):
         "contact_time_s": tc, "final_positions": np.where(act[:, None], np.asarray(st.position), np.nan),
         "final_fixed": np.asarray(st.fixed) & act, "snapshots": np.asarray(snaps) if snaps else np.zeros((0, n, 3)),
         "snapshot_v_inj": np.asarray(snap_v), "stop_reason": stop, "wall_time_s": time.perf_counter() - t0,
-        "scene": asdict(s),
+        "scene": asdict(s), "neighbor_reallocations": sol.reallocations,
     })
     out["mean_coordination"] = float(coord.mean()) if len(coord) else float("nan")
     out["deposit_porosity"] = float("nan")
@@ -260,3 +240,13 @@ def run_microchannel(s: MicrochannelScene, progress=None):
     if progress:
         progress(100, 100)
     return out
+
+
+class MicrochannelResult(sim.SceneResult):
+    """Result of :func:`run_microchannel` (a dict; see there for the keys);
+    ``plot(path)`` draws the deposit and the series (:func:`plot_clogging`)."""
+
+    def _plot(self, path, title="microchannel"):
+        from .pore_clogging import plot_clogging
+        res = dict(self, scene=dict(self["scene"], length=self["scene"]["channel_length"]))
+        return plot_clogging(res, path, title=title)

@@ -138,9 +138,11 @@ import jax.numpy as jnp
 import numpy as np
 
 from .. import dem
+from .. import simulation as sim
+from ..simulation import CapController
 from ..dem import darcy, forces
 
-__all__ = ["PoreScene", "CapController", "run_pore_clogging", "pore_walls", "coordination_numbers", "deposit_porosity",
+__all__ = ["PoreScene", "CapController", "PoreCloggingResult", "run_pore_clogging", "pore_walls", "coordination_numbers", "deposit_porosity",
            "deposit_regions", "empty_pore_flow", "kinematic_first_capture", "stokes_pore", "single_particle_resistance",
            "fitted_force_scale"]
 
@@ -386,37 +388,20 @@ def deposit_porosity(pos, fixed, radius, box, walls=(), probe=3.0, n_points=400)
     return float(1.0 - np.mean(sol / np.maximum(per, 1)))
 
 
-class CapController:
-    """Host-side step controller of the overdamped runs (``adaptive_dt``). The step is
-    dt x scale with scale = 2^-m, m = 0 .. ``max_halvings``. After each block of steps,
-    :meth:`judge` gets the number of capped free particle-steps in it and the number of
-    free particle-steps: a block in which more than ``tolerance`` of them hit the
-    displacement cap is rejected (the caller reruns it from its starting state at half
-    the step), unless the step is already the smallest; after ``calm`` accepted blocks
-    in a row without a capped step the step doubles, up to dt. So the dynamics is set by
-    the forces, not by the cap, wherever the forces allow, and the cost of a small step
-    is paid only while the forces need it (the jammed repulsive suspension)."""
-
-    def __init__(self, tolerance=0.002, calm=20, max_halvings=6):
-        self.tolerance, self.calm, self.min_scale = float(tolerance), int(calm), 0.5 ** int(max_halvings)
-        self.scale, self.rejected, self._calm = 1.0, 0, 0
-
-    def judge(self, capped, free):
-        """(accept this block, scale for the next block or for the rerun)."""
-        if capped > self.tolerance * max(free, 1) and self.scale > self.min_scale:
-            self.scale *= 0.5
-            self.rejected += 1
-            self._calm = 0
-            return False, self.scale
-        self._calm = self._calm + 1 if capped == 0 else 0
-        if self._calm >= self.calm and self.scale < 1.0:
-            self.scale = min(1.0, 2.0 * self.scale)
-            self._calm = 0
-        return True, self.scale
-
-
 def run_pore_clogging(s: PoreScene, progress=None):
-    """Run the scene; returns a dict of time series and final statistics (all NumPy)."""
+    """Run the pore-clogging scene (Agbangla, Climent & Bacchin 2014) on the simulation
+    layer (:func:`foulingjax.simulation.simulate`).
+
+    Args:
+        s: the :class:`PoreScene` (lengths in particle radii a, velocities in U_ref).
+        progress: optional ``progress(done, total)`` callback.
+
+    Returns:
+        :class:`PoreCloggingResult`: time series against the injected volume V_inj
+        (``v_inj``, ``n_attached``, ``k_over_k0``, ``n_injected``, ``n_in_domain``,
+        ``dt``), deposit statistics (coordination, porosity, regions), snapshots and run
+        statistics (``stop_reason``, ``capped_fraction``, ``rejected_blocks``, ...).
+    """
     s.validate()
     t0 = time.perf_counter()
     a = 1.0
@@ -432,17 +417,8 @@ def run_pore_clogging(s: PoreScene, progress=None):
     skin = 2.0 * max_step * block + 0.1
     spacing = cutoff + skin + 0.5
     # reservoir beyond the outlet: parked particles on a lattice spaced wider than the cutoff
-    ny = max(1, int(s.width // spacing))
-    nz = max(1, int(s.depth // spacing))
-    per_plane = ny * nz
-    n_planes = -(-n // per_plane)
-    x_res0 = s.length + spacing
-    box_x = x_res0 + n_planes * spacing + spacing
-    box = (box_x, s.width, s.depth)
-    ids = np.arange(n)
-    park = np.stack([x_res0 + (ids // per_plane) * spacing,
-                     ((ids % per_plane) // nz + 0.5) * s.width / ny,
-                     ((ids % per_plane) % nz + 0.5) * s.depth / nz], 1)
+    park, x_last = sim.park_lattice(n, s.length + spacing, s.width, s.depth, spacing)
+    box = (x_last + spacing, s.width, s.depth)
 
     # Darcy grid over the physical domain, obstacles as (almost) solid cells
     grid, obstacle = _flow_grid(s)
@@ -532,151 +508,92 @@ def run_pore_clogging(s: PoreScene, progress=None):
     u0, q0 = flow(pos0, fixed, active, jnp.zeros_like(pos0))
     if stk is not None:
         u0, _ = stokes_flow(pos0, np.zeros(n, bool), pos0.dtype)
-    stk_n_fixed, stk_blocks = 0, 0
     st = dem.init_state(pos0, nbrs, len(walls), active=active, fixed=fixed, fluid=u0)
-    ctl = CapController(s.cap_tolerance) if s.adaptive_dt else None
-    scale = 1.0
-    st = st._replace(dt_scale=jnp.asarray(scale, pos0.dtype))
     _, step = dem.overdamped(field_, box, shift, parts, s.dt, max_step=max_step, stick_gap=s.capture_gap)
-    runner = dem.make_runner(step, nfn, box, block)
+    system = sim.ParticleSystem(dem.make_runner(step, nfn, box, block), nfn, s.dt, block,
+                                reinit=lambda st_: st_._replace(velocity=jnp.zeros_like(st_.position)),
+                                label="pore-clogging")
 
-    rng = np.random.default_rng(s.seed)
-    S = s.width * s.depth
-    t_inj = vol / (s.volume_fraction * S * s.velocity)
-    L_ref = s.pore_start
-    t = 0.0
-    next_inj = 0.0
-    next_slot = 0
-    n_injected = 0
-    series = {k: [] for k in ("v_inj", "n_attached", "k_over_k0", "n_injected", "n_in_domain", "dt")}
-    snaps, snap_v, snap_fixed = [], [], []
-    t_end = s.v_inj_max * L_ref / s.velocity
-    snap_times = list(np.linspace(0, t_end, s.snapshots + 1)[1:]) if s.snapshots else []
-    stop = "v_inj_max"
-    k_rel = 1.0
-    realloc = 0
-    blocked_injection = 0
-    coord_at, v_coord_at, deposit_at = None, None, None
-    deposit = {"v_inj": [], "porosity": [], "coordination": []}
-    free_steps = 0  # free particle-steps (counted per coupling block), for capped_fraction
-    t_next_porosity = s.porosity_every * block * s.dt * (1.0 - 1e-9)
-    while t < t_end:
-        # injection (host side, between blocks): one particle per t_injec
-        pos = np.array(st.position)
-        act = np.array(st.active)
-        fix = np.array(st.fixed)
-        changed = False
-        while next_inj <= t + block * s.dt * scale:
-            if next_slot >= n:
-                free_slots = np.nonzero(~act)[0]
-                if len(free_slots) == 0:
-                    stop = "n_max"
-                    break
-                slot = free_slots[0]
+    class Coupling:
+        """Two-way coupling after each block: the flow sees the deposit (Darcy), or the
+        Stokes flow round the deposit is solved again every stokes_every blocks."""
+
+        def __init__(self):
+            self.k_rel, self.n_fixed, self.blocks = 1.0, 0, 0
+
+        def __call__(self, st_, t):
+            if stk is None:
+                u, q = flow(st_.position, st_.fixed & st_.active, st_.active & ~st_.fixed, st_.velocity)
+                st_ = st_._replace(fluid=u)
+                self.k_rel = float(q / q0)
             else:
-                slot = next_slot
-            ok = False
-            for _ in range(200):
-                cand = np.array([rng.uniform(a, 3 * a), rng.uniform(0, s.width), rng.uniform(0, s.depth)])
-                d = pos[act] - cand
-                d[:, 1:] -= np.array([s.width, s.depth]) * np.round(d[:, 1:] / np.array([s.width, s.depth]))
-                if act.sum() == 0 or np.min(np.sum(d**2, 1)) > (s.injection_distance * a) ** 2:
-                    ok = True
-                    break
-            if not ok:
-                # no room in the inlet slab now: keep the injection pending for the next
-                # block (so the inlet volume fraction is honoured); give up only when the
-                # inlet stays full for 50 blocks in a row (the deposit has reached it)
-                blocked_injection += 1
-                if blocked_injection > 50:
-                    stop = "inlet_blocked"
-                break
-            blocked_injection = 0
-            n_injected += 1
-            pos[slot] = cand
-            act[slot] = True
-            fix[slot] = False
-            next_slot = max(next_slot, slot + 1)
-            next_inj += t_inj
-            changed = True
-        if stop in ("n_max", "inlet_blocked"):
-            break
-        # removal at the outlet: park again
-        out = act & (pos[:, 0] > s.length - a)
-        if out.any():
-            pos[out] = park[out]
-            act[out] = False
-            fix[out] = False
-            changed = True
-        if changed:
-            st = st._replace(position=jnp.asarray(pos), active=jnp.asarray(act), fixed=jnp.asarray(fix),
-                             velocity=jnp.zeros_like(st.position))
-        st_prev, nbrs_prev = st, nbrs
-        st, nbrs, ok = dem.run_checked(runner, nfn, st, nbrs, 1, "pore-clogging")
-        if not ok:
-            realloc += 1
-            continue
-        dt_now = s.dt * scale
-        if ctl is not None:
-            accept, scale = ctl.judge(int(st.n_capped) - int(st_prev.n_capped),
-                                      block * int(jnp.sum(st.active & ~st.fixed)))
-            if not accept:
-                st, nbrs = st_prev._replace(dt_scale=jnp.asarray(scale, st_prev.position.dtype)), nbrs_prev
-                continue
-            st = st._replace(dt_scale=jnp.asarray(scale, st.position.dtype))
-        t += block * dt_now
-        # two-way coupling: the flow sees the deposit
-        if stk is None:
-            u, q = flow(st.position, st.fixed & st.active, st.active & ~st.fixed, st.velocity)
-            st = st._replace(fluid=u)
-            k_rel = float(q / q0)
-        fixed_np = np.asarray(st.fixed & st.active)
-        if stk is not None:
-            stk_blocks += 1
-            if stk_blocks >= s.stokes_every and int(fixed_np.sum()) != stk_n_fixed:
-                u, k_rel = stokes_flow(st.position, fixed_np, st.position.dtype)
-                st = st._replace(fluid=u)
-                stk_n_fixed, stk_blocks = int(fixed_np.sum()), 0
-        series["v_inj"].append(s.velocity * t / L_ref)
-        series["n_attached"].append(int(fixed_np.sum()))
-        series["k_over_k0"].append(k_rel)
-        series["n_injected"].append(int(n_injected))
-        series["n_in_domain"].append(int(np.asarray(st.active).sum()))
-        series["dt"].append(dt_now)
-        # (flow() changes neither mask: the counts just taken are those of the block)
-        free_steps += block * (series["n_in_domain"][-1] - series["n_attached"][-1])
-        # every porosity_every coupling intervals of the largest step (block x dt) of
-        # time, so that a run whose step was halved does not record (and pay for) more
-        if t >= t_next_porosity and fixed_np.any():
-            t_next_porosity = t + s.porosity_every * block * s.dt * (1.0 - 1e-9)
-            pos_np = np.asarray(st.position)
-            deposit["v_inj"].append(s.velocity * t / L_ref)
-            deposit["porosity"].append(deposit_porosity(pos_np, fixed_np, a, box, walls))
-            deposit["coordination"].append(float(coordination_numbers(pos_np, fixed_np, a, box,
-                                                                      2 * s.capture_gap).mean()))
-        if coord_at is None and fixed_np.sum() >= s.coordination_at:
-            coord_at = coordination_numbers(np.asarray(st.position), fixed_np, a, box, 2 * s.capture_gap)
-            v_coord_at = s.velocity * t / L_ref
-            deposit_at = np.asarray(st.position)[fixed_np]
-        if snap_times and t >= snap_times[0]:
-            snap_times.pop(0)
-            snaps.append(np.where(np.asarray(st.active)[:, None], np.asarray(st.position), np.nan))
-            snap_v.append(s.velocity * t / L_ref)
-            snap_fixed.append(fixed_np.copy())
-        if progress:
-            progress(min(int(100 * t / t_end), 100), 100)
-        if k_rel < s.k_stop:
-            stop = "k_stop"
-            break
+                fixed_np = np.asarray(st_.fixed & st_.active)
+                self.blocks += 1
+                if self.blocks >= s.stokes_every and int(fixed_np.sum()) != self.n_fixed:
+                    u, self.k_rel = stokes_flow(st_.position, fixed_np, st_.position.dtype)
+                    st_ = st_._replace(fluid=u)
+                    self.n_fixed, self.blocks = int(fixed_np.sum()), 0
+            return st_, {"k_over_k0": self.k_rel}
+
+    def sample(rng):
+        return np.array([rng.uniform(a, 3 * a), rng.uniform(0, s.width), rng.uniform(0, s.depth)]), None
+
+    L_ref = s.pore_start
+    t_end = s.v_inj_max * L_ref / s.velocity
+    injection = sim.Injection(vol / (s.volume_fraction * S_in * s.velocity), sample, s.injection_distance * a,
+                              periodic=(None, s.width, s.depth), tries=200, patience=50)
+    outlet = sim.Outlet(s.length - a, park)
+
+    def v_inj(st_, info):
+        return s.velocity * info["t"] / L_ref
+
+    def fixed_of(st_):
+        return np.asarray(st_.fixed & st_.active)
+
+    def coordination(st_, info):
+        return coordination_numbers(np.asarray(st_.position), fixed_of(st_), a, box, 2 * s.capture_gap)
+
+    series = sim.SaveSeries({
+        "v_inj": v_inj, "n_attached": lambda st_, info: int(fixed_of(st_).sum()),
+        "k_over_k0": lambda st_, info: info["k_over_k0"], "n_injected": lambda st_, info: int(info["n_injected"]),
+        "n_in_domain": lambda st_, info: int(np.asarray(st_.active).sum()), "dt": lambda st_, info: info["dt"]})
+    # every porosity_every coupling intervals of the largest step (block x dt) of time,
+    # so that a run whose step was halved does not record (and pay for) more
+    deposit = sim.SaveEvery(
+        s.porosity_every * block * s.dt * (1.0 - 1e-9),
+        {"v_inj": v_inj,
+         "porosity": lambda st_, info: deposit_porosity(np.asarray(st_.position), fixed_of(st_), a, box, walls),
+         "coordination": lambda st_, info: float(coordination(st_, info).mean())},
+        when=lambda st_, info: fixed_of(st_).any(), name="deposit")
+    at_n = sim.SaveOnce(lambda st_, info: fixed_of(st_).sum() >= s.coordination_at,
+                        {"coordination": coordination, "v_inj": v_inj,
+                         "deposit": lambda st_, info: np.asarray(st_.position)[fixed_of(st_)]}, name="at_n")
+    snapshots = sim.SaveAt(
+        list(np.linspace(0, t_end, s.snapshots + 1)[1:]) if s.snapshots else [],
+        {"positions": lambda st_, info: np.where(np.asarray(st_.active)[:, None], np.asarray(st_.position), np.nan),
+         "v_inj": v_inj, "fixed": lambda st_, info: fixed_of(st_).copy()})
+    sol = sim.simulate(system, st, nbrs, t_end, events=(injection, outlet),
+                       controller=sim.CapController(s.cap_tolerance) if s.adaptive_dt else sim.ConstantStep(),
+                       couplings=(Coupling(),), save=(series, deposit, at_n, snapshots),
+                       stop=(sim.StopWhen(lambda st_, info: info["k_over_k0"] < s.k_stop, "k_stop"),),
+                       rng=np.random.default_rng(s.seed), progress=progress)
+    st = sol.state
+    stop = {"t_end": "v_inj_max"}.get(sol.stop_reason, sol.stop_reason)
+    rec = sol.series("series")
+    dep = sol.saved["deposit"]
+    once = sol.saved["at_n"]
+    snaps = sol.saved["snapshots"]
     pos = np.asarray(st.position)
     fixed_np = np.asarray(st.fixed & st.active)
     coord = coordination_numbers(pos, fixed_np, a, box, 2 * s.capture_gap)
     hist = np.bincount(coord, minlength=7)[:7] if len(coord) else np.zeros(7, int)
-    v = np.asarray(series["v_inj"])
-    na = np.asarray(series["n_attached"])
+    v = rec["v_inj"]
+    na = rec["n_attached"]
     first = float(v[np.argmax(na > 0)]) if (na > 0).any() else None
-    kk = np.asarray(series["k_over_k0"])
-    out = {k: np.asarray(val) for k, val in series.items()}
+    kk = rec["k_over_k0"]
+    free_steps = int(np.sum(block * (rec["n_in_domain"] - rec["n_attached"]))) if len(v) else 0
+    coord_at = once["coordination"]
+    out = PoreCloggingResult(rec)
     out.update({
         "additional_resistance": 1.0 / np.maximum(kk, 1e-12) - 1.0,
         "coordination_histogram": hist, "coordination_numbers": coord,
@@ -688,14 +605,14 @@ def run_pore_clogging(s: PoreScene, progress=None):
         "coordination_histogram_at_n": (np.bincount(coord_at, minlength=7)[:7] if coord_at is not None
                                         else None),
         "mean_coordination_at_n": float(coord_at.mean()) if coord_at is not None else None,
-        "v_inj_at_n": v_coord_at,
+        "v_inj_at_n": once["v_inj"],
         # every porosity_every coupling steps once something is attached
-        "deposit_v_inj": np.asarray(deposit["v_inj"]),
-        "deposit_porosity_series": np.asarray(deposit["porosity"]),
-        "mean_coordination_series": np.asarray(deposit["coordination"]),
-        "snapshots": np.asarray(snaps) if snaps else np.zeros((0, n, 3)),
-        "snapshot_v_inj": np.asarray(snap_v),
-        "snapshot_fixed": np.asarray(snap_fixed) if snap_fixed else np.zeros((0, n), bool),
+        "deposit_v_inj": np.asarray(dep["v_inj"]),
+        "deposit_porosity_series": np.asarray(dep["porosity"]),
+        "mean_coordination_series": np.asarray(dep["coordination"]),
+        "snapshots": np.asarray(snaps["positions"]) if snaps["positions"] else np.zeros((0, n, 3)),
+        "snapshot_v_inj": np.asarray(snaps["v_inj"]),
+        "snapshot_fixed": np.asarray(snaps["fixed"]) if snaps["fixed"] else np.zeros((0, n), bool),
         "final_positions": np.where(np.asarray(st.active)[:, None], pos, np.nan),
         "final_fixed": fixed_np,
         "stop_reason": stop, "n_capped_steps": int(st.n_capped),
@@ -704,23 +621,32 @@ def run_pore_clogging(s: PoreScene, progress=None):
         # capture counts depend on dt (measured at 30 F_h, 10 %: 132 attached by V_inj = 3
         # at dt = 0.01 with 37 % capped, 45 at dt = 0.005 with 21 %)
         "capped_fraction": float(st.n_capped) / max(free_steps, 1),
-        "neighbor_reallocations": realloc, "t_injec": t_inj,
+        "neighbor_reallocations": sol.reallocations, "t_injec": injection.interval,
         # adaptive_dt: blocks rerun at half the step because the cap bound, and the
         # smallest step taken
-        "rejected_blocks": ctl.rejected if ctl is not None else 0,
-        "dt_min": float(min(series["dt"])) if series["dt"] else s.dt,
+        "rejected_blocks": sol.rejected_blocks,
+        "dt_min": float(min(rec["dt"])) if len(rec["dt"]) else s.dt,
         "wall_time_s": time.perf_counter() - t0,
         "scene": {k: v for k, v in asdict(s).items()},
         # F_h / (6 pi mu a U_ref) in use (force_scale, or the fitted value where it is 0)
         "force_scale_used": float(s.f_h()),
     })
     if s.stokes_grid > 0:
-        out.update(_stokes_diagnostic(s, snaps, snap_fixed, snap_v, pos, fixed_np, out["v_inj"][-1] if len(v) else 0.0,
-                                      deposit_at))
+        out.update(_stokes_diagnostic(s, list(out["snapshots"]), list(out["snapshot_fixed"]),
+                                      list(out["snapshot_v_inj"]), pos, fixed_np,
+                                      out["v_inj"][-1] if len(v) else 0.0, once["deposit"]))
         out["wall_time_s"] = time.perf_counter() - t0
     if progress:
         progress(100, 100)
     return out
+
+
+class PoreCloggingResult(sim.SceneResult):
+    """Result of :func:`run_pore_clogging` (a dict; see there for the keys);
+    ``plot(path)`` draws :func:`plot_clogging`."""
+
+    def _plot(self, path, title="pore clogging"):
+        return plot_clogging(self, path, title=title)
 
 
 def stokes_pore(s: PoreScene, cell=None):
