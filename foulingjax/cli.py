@@ -15,6 +15,7 @@ import re
 import sys
 
 import numpy as np
+from . import declare
 
 from .constants import (
     CONTACT_DISTANCE, RETARDATION_WAVELENGTH, ROOM_TEMPERATURE, WATER_PERMITTIVITY,
@@ -974,6 +975,24 @@ def _load_scene(a, cls, fields, list_fields=(), label="run", smooth_fields=("asp
         raise UsageError(f"{label}: {e}") from None
 
 
+def _declared_scene(a, cls, label):
+    """A declared scene (:mod:`foulingjax.declare`) from --scene TOML (if given)
+    overridden by the options the user set; errors are one line naming the field."""
+    import tomllib
+
+    mapping = None
+    if getattr(a, "scene", None):
+        try:
+            with open(a.scene, "rb") as fh:
+                mapping = tomllib.load(fh)
+        except (OSError, tomllib.TOMLDecodeError) as e:
+            raise UsageError(f"--scene: cannot read {a.scene}: {e}") from None
+    try:
+        return declare.from_sources(cls, mapping, a, label=label)
+    except (ValueError, TypeError) as e:
+        raise UsageError(f"{label}: {e}") from None
+
+
 def _add_scene_outputs(p, stem, laws=True):
     """Options every DLVO scene shares: laws, sampling, scene file and outputs."""
     if laws:
@@ -1172,17 +1191,9 @@ def cmd_run_deposition(a):
 def cmd_run_pore_clogging(a):
     from .scenes.pore_clogging import PoreScene
 
-    scene = _load_scene(a, PoreScene, ("volume_fraction", "f_pp", "f_pw", "velocity", "n_max", "seed",
-                                       "v_inj_max", "k_stop", "capture_gap", "dt", "grid_spacing",
-                                       "coupling_interval", "snapshots", "pore_width", "debye_length",
-                                       "edl_range", "edl_shift", "force_scale",
-                                       "coordination_at", "injection_distance", "inlet_barrier",
-                                       "adaptive_dt", "cap_tolerance", "stokes_grid", "fluid",
-                                       "stokes_every"),
-                        (), "run pore-clogging")
+    scene = _declared_scene(a, PoreScene, "run pore-clogging")
     _jax(True)
-    from .io import write_h5
-    from .scenes.pore_clogging import h5_tree, plot_clogging, run_pore_clogging
+    from .scenes.pore_clogging import run_pore_clogging
 
     res = run_pore_clogging(scene, progress=_progress("run pore-clogging"))
     res["model"] = ("overdamped DEM (jax-md neighbour lists) with seed 001 DLVO and non-overlap forces, "
@@ -1191,9 +1202,9 @@ def cmd_run_pore_clogging(a):
                         "particles through their drag reaction)" if scene.fluid == "darcy" else
                         "Stokes flow round the deposit (force-coupling resistance problem, seed 001 sec. 2.4; "
                         "suspended particles carry no force into it)") + ", particle-tight inlet plane")
-    write_h5(a.out, h5_tree(res))
+    res.to_hdf5(a.out)
     if a.plot:
-        plot_clogging(res, a.plot, title=f"pore clogging: phi0 = {scene.volume_fraction}, F_pp = {scene.f_pp} F_h, "
+        res.plot(a.plot, title=f"pore clogging: phi0 = {scene.volume_fraction}, F_pp = {scene.f_pp} F_h, "
                                          f"F_pw = {scene.f_pw} F_h, U = {scene.velocity}")
     _print_clogging(a, res, scene)
     return 0
@@ -1202,24 +1213,43 @@ def cmd_run_pore_clogging(a):
 def cmd_run_microchannel(a):
     from .scenes.microchannel import MicrochannelScene
 
-    scene = _load_scene(a, MicrochannelScene, ("volume_fraction", "adhesion_parameter", "mean_velocity",
-                                               "n_max", "seed", "v_inj_max", "youngs_modulus",
-                                               "channel_radius", "channel_length", "particle_diameter",
-                                               "restitution", "dt_fraction", "snapshots"), (), "run microchannel")
+    scene = _declared_scene(a, MicrochannelScene, "run microchannel")
     _jax(False)
-    from .io import write_h5
     from .scenes.microchannel import run_microchannel
-    from .scenes.pore_clogging import h5_tree, plot_clogging
 
     res = run_microchannel(scene, progress=_progress("run microchannel"))
-    res["model"] = ("inertial DEM (velocity Verlet, jax-md neighbour lists), JKR contacts (seed 004), Stokes drag "
-                    "in one-way Poiseuille flow, freeze on wall contact; Darcy k/k0 as a diagnostic")
-    write_h5(a.out, h5_tree(res))
+    res["model"] = ("inertial DEM (velocity Verlet, jax-md neighbour lists), JKR contacts (Marshall 2007 form), "
+                    "Stokes drag in one-way Poiseuille flow, freeze on wall contact; Darcy k/k0 as a diagnostic")
+    res.to_hdf5(a.out)
     if a.plot:
-        res_plot = dict(res, scene=dict(res["scene"], length=scene.channel_length))
-        plot_clogging(res_plot, a.plot, title=f"microchannel (seed 004 A.1 reduced): Ad = {scene.adhesion_parameter}, "
-                                              f"phi = {scene.volume_fraction}")
+        res.plot(a.plot, title=f"microchannel (JKR study, case A.1 reduced): Ad = {scene.adhesion_parameter}, "
+                               f"phi = {scene.volume_fraction}")
     _print_clogging(a, res, scene)
+    return 0
+
+
+def cmd_run_throat(a):
+    from .scenes.throat import ThroatScene
+
+    scene = _declared_scene(a, ThroatScene, "run throat")
+    _jax(False)
+    from .scenes.throat import run_throat
+
+    res = run_throat(scene, progress=_progress("run throat"))
+    res.to_hdf5(a.out)
+    if a.plot:
+        res.plot(a.plot, title=f"pore throat, case {scene.case} ({scene.velocity * 1e6:.2g} um/s), "
+                               f"{'with' if scene.dlvo else 'without'} van der Waals attraction")
+    keys = ("v_inj", "n_before", "n_throat", "n_after", "n_injected", "concentration_before_throat",
+            "permeability_v_inj", "permeability_ratio", "clogged", "injection_rate_m_s", "attraction_over_drag",
+            "stop_reason", "rejected_blocks", "wall_time_s")
+    if a.json:
+        print(res.to_json(keys)[:-1] + f', "result_file": {json.dumps(a.out)}, "plot": {json.dumps(a.plot or None)}}}')
+    else:
+        print(f"run throat: case {scene.case}, {scene.velocity * 1e6:.3g} um/s: "
+              f"{'clogged' if res['clogged'] else 'not clogged'}, k/k0 = {res['permeability_ratio'][-1]:.3g}, "
+              f"{100 * res['concentration_before_throat'][-1]:.0f} % of the injected particles before the throat")
+        print(f"  wrote {a.out}" + (f" and {a.plot}" if a.plot else "") + f" ({res['wall_time_s']:.1f} s)")
     return 0
 
 
@@ -1412,63 +1442,11 @@ def build_parser():
                                      "(v_inj, n_attached, k_over_k0, additional resistance, coordination numbers, "
                                      "porosity, snapshots) and a PNG. Units: particle radius a, inlet velocity "
                                      "U_ref.")
-    rp.add_argument("--volume-fraction", type=float, default=None, help="inlet volume fraction phi_0 (default 0.1)")
-    rp.add_argument("--f-pp", type=float, default=None, help="particle-particle repulsion, units of F_h (default 0)")
-    rp.add_argument("--f-pw", type=float, default=None, help="particle-wall repulsion, units of F_h (default 0)")
-    rp.add_argument("--velocity", type=float, default=None, help="inlet velocity in units of U_ref (default 1)")
-    rp.add_argument("--n-max", type=int, default=None,
-                    help="particle buffer capacity (default 0: 3x what the domain holds at phi_0)")
-    rp.add_argument("--v-inj-max", type=float, default=None, help="stop at this injected volume U t / L (default 3)")
-    rp.add_argument("--k-stop", type=float, default=None, help="stop when k/k0 falls below (default 0.02)")
-    rp.add_argument("--capture-gap", type=float, default=None, help="gap for irreversible capture, in a (default 0.02)")
-    rp.add_argument("--dt", type=float, default=None,
-                    help="largest time step in a/U_ref (default 0.01); the step is halved for a block where "
-                         "more than --cap-tolerance of the particle-steps hit the 0.05 a displacement cap "
-                         "(strong repulsion), and grows back")
+    from .scenes.pore_clogging import PoreScene
+    declare.add_arguments(rp, PoreScene)
     rp.add_argument("--fixed-dt", dest="adaptive_dt", action="store_const", const=False, default=None,
-                    help="keep the step at --dt throughout (faster; under strong repulsion the capture counts "
-                         "then depend on dt: see capped_fraction)")
-    rp.add_argument("--cap-tolerance", type=float, default=None,
-                    help="largest share of capped particle-steps in a block before the step is halved "
-                         "(default 0.002)")
-    rp.add_argument("--grid-spacing", type=float, default=None, help="Darcy cell size in a (default 1)")
-    rp.add_argument("--coupling-interval", type=int, default=None, help="steps between Darcy solves (default 20)")
-    rp.add_argument("--fluid", choices=("darcy", "stokes"), default=None,
-                    help="fluid the particles move in: darcy (default; mesh-scale Darcy/Kozeny-Carman, two-way "
-                         "coupled, differentiable) or stokes (Stokes flow round the deposit by the force-coupling "
-                         "resistance problem, as seed 001, on cells of --stokes-grid (default 0.5 a), solved again "
-                         "every --stokes-every blocks once the deposit grew; k/k0 is then the Stokes one; host "
-                         "SciPy, not differentiable, ~2x slower)")
-    rp.add_argument("--stokes-every", type=int, default=None,
-                    help="--fluid stokes: coupling blocks between Stokes solves (default 10: 0.1 V_inj)")
-    rp.add_argument("--stokes-grid", type=float, default=None,
-                    help="also compute the deposit's Stokes-flow k/k0 (force-coupling resistance problem, as "
-                         "seed 001) at each snapshot and at the end, on cells of this size in a, e.g. 0.5 "
-                         "(default 0: off; a few s per snapshot). JSON: stokes_v_inj, stokes_k_over_k0")
-    rp.add_argument("--snapshots", type=int, default=None, help="position snapshots stored (default 6)")
-    rp.add_argument("--pore-width", type=float, default=None, help="pore width in a (default 8: pore/particle 4)")
-    rp.add_argument("--debye-length", type=float, default=None,
-                    help="Debye length in a (default 4: the seed's interaction distance 4a). With another "
-                         "EDL law (--debye-length, --edl-range, --edl-shift) and no --force-scale, F_h is "
-                         "refitted to seed 001 sec. 4.3 first (critical F_pw 30 F_h at U = 1.25; a few s)")
-    rp.add_argument("--edl-range", type=float, default=None,
-                    help="gap in a beyond which the EDL force is cut (default 12: 5 %% of its contact value "
-                         "at the 4 a Debye length)")
-    rp.add_argument("--edl-shift", dest="edl_shift", action="store_const", const=True, default=None,
-                    help="shift the EDL force by its value at --edl-range so that it vanishes there "
-                         "continuously (e.g. --edl-range 4 --edl-shift: the seed's 'force vanishes beyond 4a')")
-    rp.add_argument("--force-scale", type=float, default=None,
-                    help="F_h in units of 6 pi mu a U_ref (default 0: fitted to seed 001 sec. 4.3 for the "
-                         "fluid and EDL law)")
-    rp.add_argument("--coordination-at", type=int, default=None,
-                    help="also report the coordination histogram when this many particles are attached "
-                         "(default 100, as seed 001 figs 9-10)")
-    rp.add_argument("--injection-distance", type=float, default=None,
-                    help="smallest centre distance of an injected particle to the others, in a (default 2.05)")
-    rp.add_argument("--no-inlet-barrier", dest="inlet_barrier", action="store_const", const=False, default=None,
-                    help="let particles leave upstream through the inlet plane (default: the inlet is "
-                         "particle-tight, fluid-permeable)")
-    rp.add_argument("--seed", type=int, default=None, help="random seed (default 0)")
+                    help="keep the step at --dt throughout (the same as --no-adaptive-dt; under strong "
+                         "repulsion the capture counts then depend on dt: see capped_fraction)")
     _add_scene_outputs(rp, "pore_clogging", laws=False)
     rp.set_defaults(func=cmd_run_pore_clogging)
     rm = rsub.add_parser("microchannel", help="seed 004: adhesive (JKR) microparticles aggregating in a channel",
@@ -1478,23 +1456,22 @@ def build_parser():
                                      "jax-md neighbour lists. Writes HDF5 time series (v_inj, n_attached, "
                                      "k_over_k0, bonds, coordination and aggregate sizes, snapshots) and a PNG. "
                                      "Units: SI.")
-    rm.add_argument("--volume-fraction", type=float, default=None, help="inlet volume fraction (default 0.05)")
-    rm.add_argument("--adhesion-parameter", type=float, default=None,
-                    help="Ad = gamma / (rho_f u_avg^2 d) (default 15, case A.1)")
-    rm.add_argument("--mean-velocity", "--velocity", dest="mean_velocity", type=float, default=None,
-                    help="mean fluid velocity, m/s (default 2.91e-3)")
-    rm.add_argument("--particle-diameter", type=float, default=None, help="m (default 10e-6)")
-    rm.add_argument("--youngs-modulus", type=float, default=None, help="Pa (default 1e6, reduced)")
-    rm.add_argument("--restitution", type=float, default=None, help="normal restitution (default 0.5)")
-    rm.add_argument("--channel-radius", type=float, default=None, help="m (default 30e-6)")
-    rm.add_argument("--channel-length", type=float, default=None, help="m (default 0.3e-3)")
-    rm.add_argument("--n-max", type=int, default=None, help="particle buffer capacity (default 150)")
-    rm.add_argument("--v-inj-max", type=float, default=None, help="stop after this many channel volumes (default 0.5)")
-    rm.add_argument("--dt-fraction", type=float, default=None, help="dt / contact time (default 0.1, the limit)")
-    rm.add_argument("--snapshots", type=int, default=None, help="position snapshots stored (default 4)")
-    rm.add_argument("--seed", type=int, default=None, help="random seed (default 0)")
+    from .scenes.microchannel import MicrochannelScene
+    declare.add_arguments(rm, MicrochannelScene)
     _add_scene_outputs(rm, "microchannel", laws=False)
     rm.set_defaults(func=cmd_run_microchannel)
+    from .scenes.throat import ThroatScene
+    rt = rsub.add_parser("throat", help="colloids with van der Waals attraction in the pore throat of Amir "
+                         "Hosseini & Tahmasebi (2023)",
+                         description="Colloids injected into a channel with a pore throat (Amir Hosseini & "
+                                     "Tahmasebi 2023, Table 2 geometry, Table 5 injection rates), overdamped "
+                                     "DEM with Hamaker attraction in the Darcy flow of the channel. The "
+                                     "default run shortens the lengths five-fold (--length-factor 1: the full "
+                                     "channel). Writes HDF5 series and a PNG; --json prints clogged, "
+                                     "concentration_before_throat and permeability_ratio. Units: SI.")
+    declare.add_arguments(rt, ThroatScene)
+    _add_scene_outputs(rt, "throat", laws=False)
+    rt.set_defaults(func=cmd_run_throat)
     rr = rsub.add_parser("resuspension", help="fraction remaining vs friction velocity (rough wall, turbulent flow)",
                          description="Fraction of particles remaining on a rough wall after an exposure to a "
                                      "turbulent boundary layer, vs friction velocity: rough-surface adhesion "

@@ -47,6 +47,7 @@ Models
 
 from __future__ import annotations
 
+from .errors import StabilityError  # noqa: F401  (re-exported)
 import math
 from typing import Any, NamedTuple
 
@@ -65,8 +66,6 @@ __all__ = [
 O_NEILL = 1.7009
 
 
-class StabilityError(ValueError):
-    """A time step too large for the rolling or fluctuation time scale."""
 
 
 class Fluid(NamedTuple):

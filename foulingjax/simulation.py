@@ -299,14 +299,17 @@ class Injection:
 @dataclass
 class Outlet:
     """Particles whose x passes ``x`` leave: they are parked again at their slot's
-    parking place (``park``, (N, 3)), made inactive and free, their velocity zeroed."""
+    parking place (``park``, (N, 3)), made inactive and free, their velocity zeroed;
+    ``n_left`` counts them."""
 
     x: float
     park: np.ndarray
+    n_left: int = 0
 
     def __call__(self, host: HostState, t, horizon, rng):
         out = host.active & (host.position[:, 0] > self.x)
         if out.any():
+            self.n_left += int(out.sum())
             host.position[out] = self.park[out]
             host.velocity[out] = 0.0
             host.active[out] = False
@@ -329,8 +332,8 @@ class StopWhen:
 @dataclass
 class SaveSeries:
     """Record ``fields`` (name -> ``fn(state, info) -> value``) after every accepted
-    block. ``info`` holds ``t``, ``dt`` (the step of that block), ``n_injected`` and the
-    couplings' diagnostics."""
+    block. ``info`` holds ``t``, ``dt`` (the step of that block), ``n_injected``,
+    ``n_left`` (particles through the outlets) and the couplings' diagnostics."""
 
     fields: dict
     name: str = "series"
@@ -477,9 +480,10 @@ def simulate(system: ParticleSystem, state, nbrs, t_end, *, events=(), controlle
     if controller.sets_dt_scale:
         state = state._replace(dt_scale=jnp.asarray(scale, state.position.dtype))
     records = {spec.name: spec.start() for spec in save}
-    info = {"t": 0.0, "dt": system.dt, "n_injected": 0}
+    info = {"t": 0.0, "dt": system.dt, "n_injected": 0, "n_left": 0}
     t, blocks, realloc, reason = 0.0, 0, 0, "t_end"
     injections = [e for e in events if isinstance(e, Injection)]
+    outlets = [e for e in events if isinstance(e, Outlet)]
     while t < t_end:
         horizon = system.block * system.dt * scale
         host = HostState(state)
@@ -511,7 +515,8 @@ def simulate(system: ParticleSystem, state, nbrs, t_end, *, events=(), controlle
             state = state._replace(dt_scale=jnp.asarray(scale, state.position.dtype))
         t += system.block * dt_now
         blocks += 1
-        info.update(t=t, dt=dt_now, n_injected=sum(e.n_injected for e in injections))
+        info.update(t=t, dt=dt_now, n_injected=sum(e.n_injected for e in injections),
+                    n_left=sum(e.n_left for e in outlets))
         for c in couplings:
             state, diag = c(state, t)
             info.update(diag)

@@ -36,6 +36,7 @@ import numpy as np
 
 from .. import dem
 from .. import simulation as sim
+from ..declare import param, validate
 from ..dem import darcy
 from ..interactions import contact as ck
 
@@ -44,45 +45,39 @@ __all__ = ["MicrochannelScene", "MicrochannelResult", "run_microchannel"]
 
 @dataclass(frozen=True)
 class MicrochannelScene:
-    particle_diameter: float = 10e-6
-    density: float = 1000.0
-    fluid_density: float = 1000.0
-    viscosity: float = 1e-3
-    mean_velocity: float = 2.91e-3
-    volume_fraction: float = 0.05
-    adhesion_parameter: float = 15.0
-    youngs_modulus: float = 1e6
-    poisson_ratio: float = 0.3
-    restitution: float = 0.5
-    channel_radius: float = 30e-6
-    channel_length: float = 0.3e-3
-    n_max: int = 150
-    v_inj_max: float = 0.5        # stop after this many channel volumes (u_avg t / L)
-    dt_fraction: float = 0.1      # dt = dt_fraction * contact time
-    seed: int = 0
-    snapshots: int = 4
+    """Case A.1 of the JKR microchannel study, reduced (module docstring). SI units."""
+
+    particle_diameter: float = param(10e-6, unit="m", range="(0, 1e-3]", help="particle diameter d")
+    density: float = param(1000.0, unit="kg/m^3", range="(0, 1e5]", help="particle density")
+    fluid_density: float = param(1000.0, unit="kg/m^3", range="(0, 1e5]", help="fluid density rho_f")
+    viscosity: float = param(1e-3, unit="Pa s", range="(0, 10]", help="fluid dynamic viscosity")
+    mean_velocity: float = param(2.91e-3, unit="m/s", range="(0, 10]", aliases=("--velocity",),
+                                 help="mean fluid velocity u_avg")
+    volume_fraction: float = param(0.05, range="(0, 0.3]", help="inlet volume fraction")
+    adhesion_parameter: float = param(15.0, range="[0, 1e6]",
+                                      help="Ad = gamma / (rho_f u_avg^2 d) (15: case A.1)")
+    youngs_modulus: float = param(1e6, unit="Pa", range="(0, 1e12]", help="Young's modulus (1 MPa: reduced)")
+    poisson_ratio: float = param(0.3, range="[0, 0.5)", help="Poisson's ratio")
+    restitution: float = param(0.5, range="(0, 1]", help="normal restitution coefficient")
+    channel_radius: float = param(30e-6, unit="m", range="(0, 0.1]", help="channel radius")
+    channel_length: float = param(0.3e-3, unit="m", range="(0, 1]", help="channel length")
+    n_max: int = param(150, range="[2, 20000]", static=True, help="particle buffer capacity")
+    v_inj_max: float = param(0.5, range="(0, 1e4]", help="stop after this many channel volumes (u_avg t / L)")
+    dt_fraction: float = param(0.1, range="(0, 1]",
+                               help="time step over the JKR contact time (stable up to 0.1)")
+    seed: int = param(0, range="[0, 4294967295]", static=True, help="random seed of the injection")
+    snapshots: int = param(4, range="[0, 1000]", static=True, help="position snapshots stored")
 
     def validate(self):
-        pos = ("particle_diameter", "density", "fluid_density", "viscosity", "mean_velocity",
-               "youngs_modulus", "channel_radius", "channel_length", "v_inj_max")
-        for k in pos:
-            v = getattr(self, k)
-            if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
-                raise ValueError(f"{k} must be a positive number; got {v!r}")
-        if not 0 < self.volume_fraction <= 0.3:
-            raise ValueError(f"volume_fraction must be in (0, 0.3]; got {self.volume_fraction}")
-        if not 0 <= self.adhesion_parameter <= 1e6:
-            raise ValueError(f"adhesion_parameter must be in [0, 1e6]; got {self.adhesion_parameter}")
-        if not 0 < self.restitution <= 1:
-            raise ValueError(f"restitution must be in (0, 1]; got {self.restitution}")
-        if not (isinstance(self.n_max, int) and 2 <= self.n_max <= 20000):
-            raise ValueError(f"n_max must be an integer in [2, 20000]; got {self.n_max}")
-        if not 0 < self.dt_fraction <= 0.1:
+        """Check every field (ranges above) and the stability limits; returns self."""
+        if isinstance(self.dt_fraction, float) and math.isfinite(self.dt_fraction) and self.dt_fraction > 0.1:
             raise dem.StabilityError(
                 f"dt_fraction = {self.dt_fraction} of the contact time exceeds the limit 0.1 "
                 "(velocity Verlet needs >= 10 steps per JKR contact)")
+        validate(self)
         if self.channel_radius < 2 * self.particle_diameter:
-            raise ValueError("channel_radius must be at least two particle diameters")
+            raise ValueError(f"channel_radius must be at least two particle diameters "
+                             f"({2 * self.particle_diameter:.3g} m); got {self.channel_radius!r}")
         return self
 
 
@@ -203,7 +198,8 @@ def run_microchannel(s: MicrochannelScene, progress=None):
         "v_inj": v_inj, "n_attached": lambda st_, info: int(fixed_of(st_).sum()),
         "n_in_channel": lambda st_, info: int(np.asarray(st_.active).sum()),
         "k_over_k0": lambda st_, info: float(perm_ratio(st_.position, jnp.asarray(fixed_of(st_), float))) / k0,
-        "n_bonds": lambda st_, info: int(np.asarray(st_.touching).sum()) // 2})
+        "n_bonds": lambda st_, info: int(np.asarray(st_.touching).sum()) // 2,
+        "n_injected": lambda st_, info: info["n_injected"], "n_left": lambda st_, info: info["n_left"]})
     snapshots = sim.SaveAt(
         list(np.linspace(0, t_end, s.snapshots + 1)[1:]) if s.snapshots else [],
         {"positions": lambda st_, info: np.where(np.asarray(st_.active)[:, None], np.asarray(st_.position), np.nan),

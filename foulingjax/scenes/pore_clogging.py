@@ -140,6 +140,7 @@ import numpy as np
 from .. import dem
 from .. import simulation as sim
 from ..simulation import CapController
+from ..declare import param, validate
 from ..dem import darcy, forces
 
 __all__ = ["PoreScene", "CapController", "PoreCloggingResult", "run_pore_clogging", "pore_walls", "coordination_numbers", "deposit_porosity",
@@ -154,41 +155,63 @@ DEFAULT_EDL = (4.0, 12.0, False)
 
 @dataclass(frozen=True)
 class PoreScene:
-    volume_fraction: float = 0.10        # phi_0 at the inlet
-    f_pp: float = 0.0                    # particle-particle repulsion, units of F_h
-    f_pw: float = 0.0                    # particle-wall repulsion, units of F_h
-    velocity: float = 1.0                # inlet velocity, units of U_ref
-    n_max: int = 0                       # particle buffer; 0 = 3x what the domain holds at phi_0
-    v_inj_max: float = 3.0               # stop at this normalised injected volume
-    k_stop: float = 0.02                 # stop when k/k0 falls below
-    seed: int = 0
-    length: float = 40.32
-    width: float = 24.96
-    depth: float = 10.24
-    pore_width: float = 8.0
-    pore_start: float = 20.16
-    pore_length: float = 8.0
-    hamaker_over_a: float = 1.0 / 125.0  # A_h / a in units of F_h
-    force_scale: float = 0.0             # F_h in units of 6 pi mu a U_ref; 0: the value fitted to seed 001 sec. 4.3 for the fluid (module doc)
-    vdw_range: float = 0.1
-    debye_length: float = 4.0
-    edl_range: float = 12.0              # gap (a) beyond which the EDL force is cut
-    edl_shift: bool = False              # subtract the EDL force at edl_range so it vanishes there continuously
-    capture_gap: float = 0.02
-    dt: float = 0.01                     # time step (with adaptive_dt: the largest one)
-    adaptive_dt: bool = True             # halve the step where the 0.05 a displacement cap binds
-    cap_tolerance: float = 0.002         # adaptive_dt: largest share of capped free particle-steps in a block
-    grid_spacing: float = 1.0            # Darcy cells, in a
-    coupling_interval: int = 20          # steps between Darcy solves
-    snapshots: int = 6
-    injection_distance: float = 2.05     # smallest centre distance of an injected particle to the others, a
-    coordination_at: int = 100           # also record the coordination numbers when this many are attached (seed 001 figs 9-10)
-    porosity_every: int = 10             # coupling intervals (block x dt of time) between deposit porosity / coordination records
-    momentum_coupling: bool = True       # suspended particles push on the fluid (see flow())
-    inlet_barrier: bool = True           # particle-tight inlet plane (see run_pore_clogging)
-    stokes_grid: float = 0.0             # > 0: also the deposit's Stokes k/k0 (FCM, cells of this size in a) at each snapshot
-    fluid: str = "darcy"                 # "darcy" (coupled, differentiable) or "stokes" (FCM flow round the deposit, host)
-    stokes_every: int = 10               # fluid = "stokes": coupling blocks between Stokes solves (if the deposit grew)
+    """The pore of Agbangla, Climent & Bacchin (2014). Lengths in particle radii a,
+    velocities in the inlet velocity scale U_ref, forces in their force scale F_h."""
+
+    volume_fraction: float = param(0.10, range="(0, 0.4]", help="inlet volume fraction phi_0")
+    f_pp: float = param(0.0, unit="F_h", range="[0, 1e4]", help="particle-particle repulsion")
+    f_pw: float = param(0.0, unit="F_h", range="[0, 1e4]", help="particle-wall repulsion")
+    velocity: float = param(1.0, unit="U_ref", range="(0, 100]", help="inlet velocity")
+    n_max: int = param(0, range="[0, 20000]", static=True,
+                       help="particle buffer capacity (0: 3x what the domain holds at phi_0)")
+    v_inj_max: float = param(3.0, range="(0, 1000]", help="stop at this injected volume U t / L")
+    k_stop: float = param(0.02, range="[0, 1)", help="stop when k/k0 falls below")
+    seed: int = param(0, range="[0, 4294967295]", static=True, help="random seed of the injection")
+    length: float = param(40.32, unit="a", range="[10, 1000]", static=True, help="domain length")
+    width: float = param(24.96, unit="a", range="[4, 1000]", static=True, help="domain width (periodic)")
+    depth: float = param(10.24, unit="a", range="[2.5, 1000]", static=True, help="domain depth (periodic)")
+    pore_width: float = param(8.0, unit="a", range="(2, 1000]", static=True,
+                              help="pore width (8: pore/particle 4); below the domain width")
+    pore_start: float = param(20.16, unit="a", range="(0, 1000]", static=True,
+                              help="distance from the inlet to the pore entrance (the V_inj length)")
+    pore_length: float = param(8.0, unit="a", range="(0, 1000]", static=True, help="streamwise obstacle length")
+    hamaker_over_a: float = param(1.0 / 125.0, unit="F_h", range="[0, 10]",
+                                  help="Hamaker constant over the radius, A_h / a")
+    force_scale: float = param(0.0, unit="6 pi mu a U_ref", range="[0, 100]",
+                               help="F_h (0: fitted to the critical velocity of the source, sec. 4.3, for the "
+                                    "fluid and EDL law)")
+    vdw_range: float = param(0.1, unit="a", range="(0, 10]", help="gap beyond which the attraction is cut")
+    debye_length: float = param(4.0, unit="a", range="[0.01, 100]",
+                                help="Debye length (4: the source's interaction distance 4a); another EDL law "
+                                     "refits F_h first unless force_scale is given")
+    edl_range: float = param(12.0, unit="a", range="(0, 100]",
+                             help="gap beyond which the EDL force is cut (12: 5 % of its contact value at 4 a); "
+                                  "at least vdw_range")
+    edl_shift: bool = param(False, help="shift the EDL force by its value at edl_range so it vanishes there")
+    capture_gap: float = param(0.02, unit="a", range="(0, 0.5)", help="gap for irreversible capture")
+    dt: float = param(0.01, unit="a/U_ref", range="(0, 1]",
+                      help="largest time step (adaptive: halved where the 0.05 a displacement cap binds)")
+    adaptive_dt: bool = param(True, help="halve the step for blocks where the displacement cap binds")
+    cap_tolerance: float = param(0.002, range="(0, 1)",
+                                 help="largest share of capped particle-steps in a block before the step halves")
+    grid_spacing: float = param(1.0, unit="a", range="[0.25, 4]", static=True, help="Darcy cell size")
+    coupling_interval: int = param(20, range="[1, 10000]", static=True, help="steps between Darcy solves")
+    snapshots: int = param(6, range="[0, 1000]", static=True, help="position snapshots stored")
+    injection_distance: float = param(2.05, unit="a", range="[2, 6]",
+                                      help="smallest centre distance of an injected particle to the others")
+    coordination_at: int = param(100, range="[1, 20000]",
+                                 help="also report the coordination histogram when this many are attached")
+    porosity_every: int = param(10, range="[1, 100000]",
+                                help="coupling intervals between deposit porosity and coordination records")
+    momentum_coupling: bool = param(True, static=True, help="suspended particles push on the Darcy fluid")
+    inlet_barrier: bool = param(True, static=True,
+                                help="particle-tight, fluid-permeable inlet plane (--no-inlet-barrier: off)")
+    stokes_grid: float = param(0.0, unit="a", range="[0, 1]",
+                               help="also the deposit's Stokes-flow k/k0 at each snapshot on cells of this size "
+                                    "(0: off; else at least 0.25)")
+    fluid: str = param("darcy", choices=("darcy", "stokes"), static=True,
+                       help="darcy (two-way coupled, differentiable) or stokes (flow round the deposit, host)")
+    stokes_every: int = param(10, range="[1, 100000]", help="fluid stokes: coupling blocks between Stokes solves")
 
     def f_h(self):
         """F_h / (6 pi mu a U_ref) in use: ``force_scale``, or where it is 0 the value that
@@ -206,42 +229,22 @@ class PoreScene:
         return fitted_force_scale(self)
 
     def validate(self):
-        def need(name, ok, what):
-            v = getattr(self, name)
-            if not ok(v):
-                raise ValueError(f"{name} must be {what}; got {v!r}")
-        fin = lambda v: isinstance(v, (int, float)) and math.isfinite(v)  # noqa: E731
-        need("volume_fraction", lambda v: fin(v) and 0 < v <= 0.4, "in (0, 0.4]")
-        need("f_pp", lambda v: fin(v) and 0 <= v <= 1e4, "in [0, 1e4] (units of F_h)")
-        need("f_pw", lambda v: fin(v) and 0 <= v <= 1e4, "in [0, 1e4] (units of F_h)")
-        need("velocity", lambda v: fin(v) and 0 < v <= 100, "in (0, 100] (units of U_ref)")
-        need("n_max", lambda v: isinstance(v, int) and 0 <= v <= 20000, "an integer in [0, 20000] (0: auto)")
-        need("v_inj_max", lambda v: fin(v) and 0 < v <= 1000, "in (0, 1000]")
-        need("k_stop", lambda v: fin(v) and 0 <= v < 1, "in [0, 1)")
-        need("capture_gap", lambda v: fin(v) and 0 < v < 0.5, "in (0, 0.5) (units of a)")
-        need("pore_width", lambda v: fin(v) and 2.0 < v < self.width, "in (2, width)")
-        need("snapshots", lambda v: isinstance(v, int) and 0 <= v <= 1000, "an integer in [0, 1000]")
-        need("coordination_at", lambda v: isinstance(v, int) and 1 <= v <= 20000, "an integer in [1, 20000]")
-        need("injection_distance", lambda v: fin(v) and 2.0 <= v <= 6.0, "in [2, 6] (units of a)")
-        need("porosity_every", lambda v: isinstance(v, int) and 1 <= v <= 100000, "an integer in [1, 1e5]")
-        need("momentum_coupling", lambda v: isinstance(v, bool), "true or false")
-        need("inlet_barrier", lambda v: isinstance(v, bool), "true or false")
-        need("coupling_interval", lambda v: isinstance(v, int) and 1 <= v <= 10000, "an integer in [1, 1e4]")
-        need("force_scale", lambda v: fin(v) and 0 <= v <= 100, "0 (the fluid's fitted value) or in (0, 100] "
-             "(units of 6 pi mu a U_ref)")
-        need("grid_spacing", lambda v: fin(v) and 0.25 <= v <= 4.0, "in [0.25, 4] (units of a)")
-        need("stokes_grid", lambda v: fin(v) and (v == 0 or 0.25 <= v <= 1.0), "0 (off) or in [0.25, 1] (units of a)")
-        need("fluid", lambda v: v in ("darcy", "stokes"), "'darcy' or 'stokes'")
-        need("stokes_every", lambda v: isinstance(v, int) and 1 <= v <= 100000, "an integer in [1, 1e5]")
-        # stability: a step may carry a particle at most ~0.05 a at the pore velocity
-        need("adaptive_dt", lambda v: isinstance(v, bool), "True or False")
-        need("debye_length", lambda v: fin(v) and 0.01 <= v <= 100, "in [0.01, 100] (units of a)")
-        need("edl_range", lambda v: fin(v) and self.vdw_range <= v <= 100, "in [vdw_range, 100] (units of a)")
-        need("edl_shift", lambda v: isinstance(v, bool), "true or false")
-        need("cap_tolerance", lambda v: fin(v) and 0 < v < 1, "in (0, 1) (a share of particle-steps)")
+        """Check every declared field and the constraints between fields; returns self.
+
+        Raises:
+            ValueError: a field out of its range, a pore wider than the domain, an EDL
+                cut-off below the van der Waals one.
+            StabilityError: a step that carries a particle more than 0.1 a in the pore.
+        """
+        validate(self)
+        if not self.pore_width < self.width:
+            raise ValueError(f"pore_width must be below the domain width {self.width} a; got {self.pore_width!r}")
+        if self.edl_range < self.vdw_range:
+            raise ValueError(f"edl_range must be at least vdw_range = {self.vdw_range} a; got {self.edl_range!r}")
+        if 0 < self.stokes_grid < 0.25:
+            raise ValueError(f"stokes_grid must be 0 (off) or in [0.25, 1] a; got {self.stokes_grid!r}")
+        # stability: a step may carry a particle at most 0.1 a at the pore velocity
         u_pore = self.velocity * self.width / self.pore_width
-        if not (fin(self.dt) and self.dt > 0):
-            raise ValueError(f"dt must be a positive number; got {self.dt!r}")
         if self.dt * u_pore > 0.1:
             raise dem.StabilityError(
                 f"dt = {self.dt:g} moves a particle {self.dt * u_pore:.3g} a per step in the pore "

@@ -24,6 +24,7 @@ and returns only the final state (long runs should stream observables, not store
 
 from __future__ import annotations
 
+from ..errors import StabilityError  # noqa: F401  (re-exported)
 from typing import NamedTuple
 
 import jax
@@ -37,8 +38,6 @@ __all__ = ["LangevinParams", "relaxation_time", "diffusivity", "exact_step", "ru
            "DIFFRAX_SOLVERS", "StabilityError", "msd_exact", "shard_ensemble"]
 
 
-class StabilityError(ValueError):
-    """An explicit step outside its stability limit."""
 
 
 class LangevinParams(NamedTuple):
