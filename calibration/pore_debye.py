@@ -1,14 +1,14 @@
-"""Seed 001 first capture against the Debye length (issue 5 item 9): the pore scene at
+"""Agbangla et al. (2014) first capture against the Debye length: the pore scene at
 phi_0 = 10 %, F_pp = F_pw (units of F_h), for a list of Debye lengths, each with the force
-scale F_h refitted to the seed's sec. 4.3 single-particle statement
+scale F_h refitted to the paper's sec. 4.3 single-particle statement
 (:func:`foulingjax.scenes.pore_clogging.fitted_force_scale`: the critical F_pw on the
 pore axis is 30 F_h at U = 1.25). The EDL force is cut at 3 Debye lengths (5 % of its
 contact value, as the default 12 a for 4 a), or with ``--cut4`` at a 4 a gap with the
-force shifted to vanish there (the seed's "the total interaction force vanishes for
+force shifted to vanish there (the paper's "the total interaction force vanishes for
 distance longer than 4a"). A particle on the axis of the 8 a pore is 3 a from both pore
 walls, so a cut-off below 3 a cannot stop it and the fit fails (it says so: Debye 1 a).
 
-The seed gives the Debye length only through "an interaction distance equal to 4a which
+The paper gives the Debye length only through "an interaction distance equal to 4a which
 is fixed by choosing the Debye length"; this sweep shows what that choice does to the
 first capture and to the amount captured. Prints one JSON line per case as it finishes:
 the fitted force scale, the first capture, the number attached by V_inj = 0.5 / 1 /

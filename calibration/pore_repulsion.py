@@ -1,4 +1,4 @@
-"""Seed 001 repulsion series (issue 5 item 9): the pore scene at phi_0 = 10 % for a list of
+"""Agbangla et al. (2014) repulsion series: the pore scene at phi_0 = 10 % for a list of
 F_pp = F_pw (units of F_h), with the adaptive step (default) or a fixed one, in float32 as
 the tests run it. Prints one JSON line per case, as it finishes: the number attached at
 V_inj = 0.5 / 1 / 1.5 / 2 / 3, the first capture, k/k0 at the end, the capped share of the

@@ -1,4 +1,4 @@
-"""Synthetic recovery study (issue 4 item 7): N random truths (R_asp, S_cov), each turned
+"""Synthetic recovery study: N random truths (R_asp, S_cov), each turned
 into a noisy synthetic column series (log10 alpha at 10, 20, 35, 50 mM, noise 0.1), fitted,
 and checked against the reported 2-sigma intervals of two kinds: Gauss-Newton (quadratic
 at the optimum) and profile likelihood (chi2 + 4 along the valley, which follows the

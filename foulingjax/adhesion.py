@@ -1,24 +1,24 @@
 """Adhesion of a rigid particle on a rough surface: pull-off force, lever arm of the
-adhesion moment, and their distribution over surface realisations (seed 000,
+adhesion moment, and their distribution over surface realisations (Henry's perspective,
 "Existing models for adhesion forces" and resuspension slides; Henry, Minier,
 Lefevre, Langmuir 28 (2012) 438, for the asperity approach).
 
 Smooth contact
 --------------
 * ``law="hamaker"``: van der Waals of the rigid sphere at the contact distance z0
-  (seed 000: "Hamaker approach, VDW interaction energy at contact z0, no deformation"),
+  (Henry's perspective: "Hamaker approach, VDW interaction energy at contact z0, no deformation"),
   F = dU/dh at z0 with the full Hamaker sphere-plate energy; for z0 << R it is
-  A R / (6 z0^2), which equals the DMT pull-off force 4 pi R gamma (seed 000) with
+  A R / (6 z0^2), which equals the DMT pull-off force 4 pi R gamma (Henry's perspective) with
   gamma = A / (24 pi z0^2) (Israelachvili's relation between surface energy and
   Hamaker constant; :func:`surface_energy_from_hamaker`).
-* ``law="dmt"``: F = 4 pi R gamma; ``law="jkr"``: F = 3 pi R gamma (seed 000; seed 004
+* ``law="dmt"``: F = 4 pi R gamma; ``law="jkr"``: F = 3 pi R gamma (Henry's perspective; the JKR microchannel study
   eq 7), R the effective radius of the contact.
 
 Rough contact (the asperity model of :mod:`foulingjax.roughness`)
 ----------------------------------------------------------------
 Hemispherical asperities of radius r_i on the plate, Poisson count of mean
 S_eff S_cov / (pi E[r^2]) inside S_eff = 2.5 pi (2R + R_asp + d)(R_asp + d), uniform
-positions. In air there is no Debye length: the seed's cut-off 10/kappa is replaced by
+positions. In air there is no Debye length: the paper's cut-off 10/kappa is replaced by
 ``cutoff`` d (default 10 nm, where the sphere-plate force has fallen to
 (z0/d)^2 ~ 3e-4 of its contact value). The particle is brought down along the normal
 until its first contact (the highest asperity reaching z0, or the plate); the adhesion
@@ -29,16 +29,16 @@ gap). Nanoscale asperities hold the plate away from the particle and lower the f
 Lever arm a0 (the arm of the adhesion moment M_adh = F_adh a0)
 ------------------------------------------------------------
 * smooth contact: the JKR zero-load contact radius a0 = (9 pi gamma R_c^2 / E*)^{1/3}
-  (seed 004 eq 10; Johnson, Kendall, Roberts 1971), as in Reeks & Hall (2001) and in
+  (the JKR microchannel study eq 10; Johnson, Kendall, Roberts 1971), as in Reeks & Hall (2001) and in
   Henry et al. (2012);
 * resting on asperities: half the in-plane distance between the first two contacts
   (the first asperity and the next highest asperity, or the plate below the particle's
   centre when no second asperity reaches z0), floored at the JKR radius of the
-  asperity contact. This follows the issue's reading of Henry et al. (2012): "distance
+  asperity contact. This follows this package's reading of Henry et al. (2012): "distance
   between asperity contacts"; half of it is the arm about one contact of a particle
   whose centre sits between the two.
 
-Bimodal roughness (large and small asperities, seed 000's fit of Reeks et al. 2001)
+Bimodal roughness (large and small asperities, Henry's fit of Reeks et al. 2001)
 ---------------------------------------------------------------------------------
 Two scales: large asperities decide which element the particle touches (the plate or
 a large asperity, radius R_c = R r_L / (R + r_L) for the contact) and, when it rests
@@ -65,7 +65,7 @@ from jax import lax
 from .constants import CONTACT_DISTANCE
 from .interactions.contact import jkr_equilibrium_radius
 from .interactions.vdw import vdw_hamaker_sphere_plate, vdw_hamaker_sphere_sphere
-from .roughness import _contact_heights, _gap, _poisson_logpmf, count_window
+from .roughness import Roughness, _contact_heights, _gap, _poisson_logpmf, count_window, poisson_expectation
 
 __all__ = [
     "AdhesionParams", "Asperities", "AdhesionDraws", "surface_energy_from_hamaker",
@@ -90,13 +90,9 @@ class AdhesionParams(NamedTuple):
     z0: Any = CONTACT_DISTANCE
 
 
-class Asperities(NamedTuple):
-    """asperity_radius: median radius (m); coverage: S_cov in [0, 1); radius_spread:
-    sigma of ln r_i (0 = monodisperse)."""
-
-    asperity_radius: Any
-    coverage: Any
-    radius_spread: Any = 0.0
+#: The rough-surface model of the adhesion code is the one of :mod:`foulingjax.roughness`:
+#: asperity_radius (median, m), coverage S_cov in [0, 1), radius_spread (sigma of ln r_i).
+Asperities = Roughness
 
 
 class AdhesionDraws(NamedTuple):
@@ -146,7 +142,7 @@ def smooth_lever_arm(p: AdhesionParams, radius=None):
 
 
 def adhesion_area(radius, asperity_radius, cutoff=DEFAULT_CUTOFF):
-    """S_eff = 2.5 pi (2R + R_asp + d)(R_asp + d), m^2 (seed 000 with 10/kappa -> d)."""
+    """S_eff = 2.5 pi (2R + R_asp + d)(R_asp + d), m^2 (Henry's perspective with 10/kappa -> d)."""
     return 2.5 * jnp.pi * (2.0 * radius + asperity_radius + cutoff) * (asperity_radius + cutoff)
 
 
@@ -180,6 +176,17 @@ def _top2(c):
 
 
 class Contact(NamedTuple):
+    """Adhesion of one contact (one surface realisation), from :func:`rough_contact`,
+    :func:`bimodal_contact` or, as arrays over realisations, :func:`sample_adhesion`.
+
+    Attributes:
+        force: pull-off force F_adh, N.
+        lever_arm: lever arm a0 of the adhesion moment M_adh = F_adh a0, m.
+        height: h_c, the height of the particle's lowest point above the plate at contact, m.
+        on_asperity: bool, the first contact is an asperity (not the plate).
+        energy: adhesion energy -U(h_c), J (rigid van der Waals, whatever the ``law``).
+    """
+
     force: Any          # pull-off force, N
     lever_arm: Any      # a0, m
     height: Any         # h_c: height of the particle's lowest point above the plate, m
@@ -371,26 +378,13 @@ def expected_adhesion(f, p: AdhesionParams, asp: Asperities, draws: AdhesionDraw
     carry weight). Returns (expectation, poisson_mass); 1 - mass bounds the truncation
     error for |f| <= 1 (weights skipped count as missing mass)."""
     R = p.radius if radius is None else radius
-    n_k = draws.u.shape[0]
-    ks = k_lo + jnp.arange(n_k)
     lam = mean_count(R, asp, cutoff)
-    w = jnp.exp(_poisson_logpmf(ks.astype(jnp.result_type(lam, float)), lam))
-    w = jnp.where(w >= skip_below, w, 0.0)
-    shape = jax.eval_shape(lambda F, a: f(F, a), jnp.zeros((), w.dtype), jnp.zeros((), w.dtype))
 
-    @jax.checkpoint
-    def compute(d, k):
+    def per_count(d, k):
         ct = jax.vmap(lambda dd: rough_contact(p, asp, dd, k, cutoff, law, R))(d)
         return jnp.mean(jax.vmap(f)(ct.force, ct.lever_arm), axis=0)
 
-    def per_k(args):
-        d, k, wk = args
-        return lax.cond(wk > 0.0, compute, lambda d, k: jnp.zeros(shape.shape, shape.dtype),
-                        d, k)
-
-    vals = lax.map(per_k, (draws, ks, w))
-    wb = w.reshape(w.shape + (1,) * (vals.ndim - 1))
-    return jnp.sum(wb * vals, axis=0), jnp.sum(w)
+    return poisson_expectation(per_count, lam, draws, k_lo, skip_below=skip_below)
 
 
 def _small_scale_table(p, small, draws, k_lo, cutoff, law, radius, skip_below, width=None):

@@ -4,11 +4,11 @@ from __future__ import annotations
 
 REFERENCES = {
     "hamaker": "H. C. Hamaker, Physica 4 (1937) 1058-1072 (sphere-plate and sphere-sphere London-van der Waals energy).",
-    "gregory": "J. Gregory, J. Colloid Interface Sci. 83 (1981) 138-145 (retarded vdW); seed 000 form with the "
+    "gregory": "J. Gregory, J. Colloid Interface Sci. 83 (1981) 138-145 (retarded vdW); Henry's perspective form with the "
                "extra 5 pi h^3/(4.9 lambda R^2) term as in Henry et al. / Code_Saturne.",
     "gregory-1981": "J. Gregory, J. Colloid Interface Sci. 83 (1981) 138-145 (retarded vdW, textbook form).",
     "czarnecki": "J. Czarnecki, J. Colloid Interface Sci. 72 (1979) 361-362 (retarded sphere-plate vdW at large "
-                 "separations), as quoted in seed 000.",
+                 "separations), as quoted in Henry's perspective.",
     "lsa": "J. Gregory, J. Colloid Interface Sci. 51 (1975) 44-51 (linear superposition approximation).",
     "hhf": "R. Hogg, T. W. Healy, D. W. Fuerstenau, Trans. Faraday Soc. 62 (1966) 1638-1651 (constant potential).",
     "bell": "G. M. Bell, S. Levine, L. N. McCartney, J. Colloid Interface Sci. 33 (1970) 335-359.",
@@ -16,7 +16,7 @@ REFERENCES = {
                "surface potential of a sphere).",
     "born": "E. Ruckenstein, D. C. Prieve, AIChE J. 22 (1976) 276-283 (Born repulsion, sphere-plate).",
     "roughness": "C. Henry, J.-P. Minier, G. Lefevre, O. Hurisse, Langmuir 27 (2011) 4603-4612 (asperity model, "
-                 "S_eff, Poisson count, additivity); seed 000.",
+                 "S_eff, Poisson count, additivity); Henry's perspective.",
     "derjaguin": "B. V. Derjaguin, Kolloid-Z. 69 (1934) 155-164.",
 }
 

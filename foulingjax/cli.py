@@ -1,7 +1,7 @@
 """The ``foulingjax`` command line.
 
 Units on the command line: SI, except ionic strength in mM and zeta potentials in mV
-(../shared/CONTRACTS.md). Bad input exits with status 2 and one line on stderr naming
+(these names and units are a stable interface). Bad input exits with status 2 and one line on stderr naming
 the parameter, its allowed range and the value given, before anything is compiled.
 """
 
@@ -26,7 +26,7 @@ EDL_CHOICES = ("lsa", "hhf", "bell", "bell-ohshima")
 
 
 class UsageError(Exception):
-    pass
+    """Bad command-line input: printed as one line on stderr, exit status 2."""
 
 
 class _Parser(argparse.ArgumentParser):
@@ -49,76 +49,12 @@ def _check(name, value, ok, allowed):
 
 
 def _add_dlvo_args(p):
-    g = p.add_argument_group("particle and surface")
-    g.add_argument("--geometry", choices=("sphere-plate", "sphere-sphere"), default="sphere-plate",
-                   help="interaction geometry (default sphere-plate)")
-    g.add_argument("--radius", type=float, default=0.4e-6, help="particle radius, m (default 4e-7)")
-    g.add_argument("--radius2", type=float, default=None,
-                   help="second sphere radius for sphere-sphere, m (default = --radius)")
-    g.add_argument("--hamaker", type=float, default=1.0e-20,
-                   help="Hamaker constant A132 of the particle-medium-surface system, J (default 1e-20)")
-    g.add_argument("--zeta-particle", type=float, default=-30.0,
-                   help="particle zeta (surface) potential, mV (default -30)")
-    g.add_argument("--zeta-surface", type=float, default=-20.0,
-                   help="surface (or second sphere) zeta potential, mV (default -20)")
-    g = p.add_argument_group("medium")
-    g.add_argument("--ionic-strength", type=float, default=10.0,
-                   help="ionic strength I = (1/2) sum c_i z_i^2, mM (= mol/m^3) (default 10)")
-    g.add_argument("--valence", type=float, default=1.0,
-                   help="valence z of the symmetric z:z electrolyte, dimensionless (default 1)")
-    g.add_argument("--temperature", type=float, default=ROOM_TEMPERATURE, help="temperature, K (default 298.15)")
-    g.add_argument("--permittivity", type=float, default=WATER_PERMITTIVITY,
-                   help="relative permittivity of the medium, dimensionless (default 78.5)")
-    g = p.add_argument_group("laws")
-    g.add_argument("--retardation-wavelength", type=float, default=RETARDATION_WAVELENGTH,
-                   help="retardation wavelength lambda of the vdW law, m (default 1e-7)")
-    g.add_argument("--vdw", choices=VDW_CHOICES, default="gregory", help="van der Waals law (default gregory: seed 000 form; gregory-1981: textbook form)")
-    g.add_argument("--edl", choices=EDL_CHOICES, default="hhf", help="double-layer law (default hhf)")
-    g.add_argument("--born", action="store_true", help="add Born repulsion (sigma = 0.5 nm)")
-    g = p.add_argument_group("roughness (seed 000 asperity model; given --asperity-radius and --coverage)")
-    g.add_argument("--asperity-radius", type=float, default=None, help="median asperity radius R_asp, m")
-    g.add_argument("--asperity-radius-spread", type=float, default=0.0,
-                   help="log-normal sigma of ln R_asp, dimensionless (default 0: monodisperse)")
-    g.add_argument("--coverage", type=float, default=None, help="surface coverage S_cov, fraction in [0, 1)")
-    g.add_argument("--realizations", type=int, default=2000,
-                   help="number of surface realisations, dimensionless (default 2000)")
-    g.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
-    g = p.add_argument_group("grid and output")
-    g.add_argument("--h-min", type=float, default=CONTACT_DISTANCE,
-                   help="smallest gap of the log-spaced profile, m (default z0 = 1.65e-10)")
-    g.add_argument("--h-max", type=float, default=100e-9, help="largest gap, m (default 1e-7)")
-    g.add_argument("--points", type=int, default=200, help="number of gaps, dimensionless (default 200)")
-    g.add_argument("--plot", metavar="PNG", default=None, help="write a plot of the profile to this PNG file")
-    g.add_argument("--json", action="store_true", help="print one JSON object instead of the summary")
-    g.add_argument("--float32", action="store_true", help="compute in single precision (default double)")
+    from .scenes.dlvo_profile import DLVOProfile
 
-
-def _validate_dlvo(a):
-    _check("--radius", a.radius, lambda v: 0 < v < 1e-2, "in (0, 1e-2) m")
-    _check("--radius2", a.radius2, lambda v: 0 < v < 1e-2, "in (0, 1e-2) m")
-    _check("--hamaker", a.hamaker, lambda v: abs(v) < 1e-17, "in (-1e-17, 1e-17) J")
-    _check("--zeta-particle", a.zeta_particle, lambda v: abs(v) <= 300, "in [-300, 300] mV")
-    _check("--zeta-surface", a.zeta_surface, lambda v: abs(v) <= 300, "in [-300, 300] mV")
-    _check("--ionic-strength", a.ionic_strength, lambda v: 0 < v <= 5000, "in (0, 5000] mM")
-    _check("--valence", a.valence, lambda v: 1 <= v <= 4, "in [1, 4]")
-    _check("--temperature", a.temperature, lambda v: 0 < v <= 1000, "in (0, 1000] K")
-    _check("--permittivity", a.permittivity, lambda v: 1 <= v <= 200, "in [1, 200]")
-    _check("--retardation-wavelength", a.retardation_wavelength, lambda v: v > 0, "> 0 m")
-    _check("--asperity-radius", a.asperity_radius, lambda v: 0 < v < 1e-3, "in (0, 1e-3) m")
-    _check("--asperity-radius-spread", a.asperity_radius_spread, lambda v: 0 <= v <= 2, "in [0, 2]")
-    _check("--coverage", a.coverage, lambda v: 0 <= v < 1, "in [0, 1)")
-    _check("--realizations", a.realizations, lambda v: 1 <= v <= 10_000_000, "in [1, 1e7]")
-    _check("--h-min", a.h_min, lambda v: 0 < v < 1e-3, "in (0, 1e-3) m")
-    _check("--h-max", a.h_max, lambda v: a.h_min < v < 1e-2, f"in (--h-min = {a.h_min}, 1e-2) m")
-    _check("--points", a.points, lambda v: 10 <= v <= 100_000, "in [10, 100000]")
-    if (a.asperity_radius is None) != (a.coverage is None):
-        raise UsageError("--asperity-radius and --coverage must be given together; got "
-                         f"--asperity-radius {a.asperity_radius}, --coverage {a.coverage}")
-    if a.geometry == "sphere-sphere" and a.vdw in ("czarnecki", "gregory-czarnecki", "gregory-1981"):
-        raise UsageError(f"--vdw must be hamaker or gregory for --geometry sphere-sphere "
-                         f"({a.vdw} is a sphere-plate law); got {a.vdw}")
-    if a.geometry == "sphere-sphere" and a.asperity_radius is not None:
-        raise UsageError("--asperity-radius (roughness) needs --geometry sphere-plate; got sphere-sphere")
+    declare.add_arguments(p, DLVOProfile)
+    p.add_argument("--plot", metavar="PNG", default=None, help="write a plot of the profile to this PNG file")
+    p.add_argument("--json", action="store_true", help="print one JSON object instead of the summary")
+    p.add_argument("--float32", action="store_true", help="compute in single precision (default double)")
 
 
 def _jax(float32):
@@ -129,146 +65,26 @@ def _jax(float32):
 
 
 def cmd_dlvo(a):
-    _validate_dlvo(a)
-    jax = _jax(a.float32)
-    import jax.numpy as jnp
-    import numpy as np
+    """``foulingjax dlvo``: the DLVO profile and barrier, smooth or rough."""
+    from .scenes.dlvo_profile import DLVOProfile
 
-    from .interactions.dlvo import DLVOModel, DLVOParams, dlvo_components, find_barrier
-    from .roughness import Roughness, barrier_statistics, mean_asperity_count, sample_barriers
+    scene = _declared_scene(a, DLVOProfile, "dlvo")
+    _jax(a.float32)
+    from .scenes.dlvo_profile import run_dlvo_profile
 
-    params = DLVOParams(radius=a.radius, hamaker=a.hamaker, zeta_particle=a.zeta_particle * 1e-3,
-                        zeta_surface=a.zeta_surface * 1e-3, ionic_strength=a.ionic_strength,
-                        valence=a.valence, temperature=a.temperature, permittivity=a.permittivity,
-                        retardation_wavelength=a.retardation_wavelength,
-                        radius2=a.radius2 if a.geometry == "sphere-sphere" else None)
-    params = jax.tree_util.tree_map(lambda v: jnp.asarray(v, dtype=float), params)
-    model = DLVOModel(geometry=a.geometry, vdw=a.vdw, edl=a.edl, born=a.born)
-    kT = float(params.kT)
-    h = jnp.geomspace(a.h_min, a.h_max, a.points)
-    comp = jax.jit(dlvo_components, static_argnums=2)(h, params, model)
-    bar = jax.jit(find_barrier, static_argnums=1)(params, model)
-    out = {
-        "geometry": a.geometry, "vdw": a.vdw, "edl": a.edl, "born": a.born,
-        "parameters": {"radius_m": a.radius, "radius2_m": a.radius2, "hamaker_J": a.hamaker,
-                       "zeta_particle_mV": a.zeta_particle, "zeta_surface_mV": a.zeta_surface,
-                       "ionic_strength_mM": a.ionic_strength, "valence": a.valence,
-                       "temperature_K": a.temperature, "permittivity": a.permittivity,
-                       "retardation_wavelength_m": a.retardation_wavelength},
-        "h_m": np.asarray(h).tolist(),
-        "energy_kT": {k: (np.asarray(v) / kT).tolist() for k, v in comp.items()},
-        "debye_length_m": float(params.debye_length),
-        "kT_J": kT,
-        "barrier_kT": float(bar.barrier) / kT,
-        "barrier_h_m": float(bar.barrier_h),
-        "has_barrier": bool(bar.has_barrier),
-        "barrier_at_contact": bool(bar.barrier_at_contact),
-        "secondary_min_kT": float(bar.secondary_min) / kT,
-        "secondary_min_h_m": float(bar.secondary_min_h),
-        "has_secondary_min": bool(bar.has_secondary_min),
-        "energy_at_contact_kT": float(bar.energy_at_contact) / kT,
-    }
-    samples = None
-    if a.asperity_radius is not None:
-        rough = Roughness(a.asperity_radius, a.coverage, a.asperity_radius_spread)
-        lam = float(mean_asperity_count(params, rough))
-        b, counts = sample_barriers(jax.random.PRNGKey(a.seed), params, rough, model, a.realizations)
-        samples = np.asarray(b) / kT
-        stats = {k: float(v) for k, v in barrier_statistics(samples).items()}
-        out["roughness"] = {"asperity_radius_m": a.asperity_radius, "coverage": a.coverage,
-                            "asperity_radius_spread": a.asperity_radius_spread,
-                            "realizations": a.realizations, "seed": a.seed,
-                            "mean_asperity_count": lam,
-                            "mean_sampled_count": float(np.mean(np.asarray(counts)))}
-        out["barrier_stats"] = stats
-        hist, edges = np.histogram(samples, bins=40)
-        out["barrier_histogram"] = {"counts": hist.tolist(), "edges_kT": edges.tolist()}
-    from .citations import citation
-
-    out["references"] = citation(model, rough=a.asperity_radius is not None)
+    out = run_dlvo_profile(scene)
     if a.plot:
-        _plot_dlvo(a.plot, out, samples)
+        out.plot(a.plot)
         out["plot"] = a.plot
     if a.json:
-        print(json.dumps(_strict_json(out)))
+        print(out.to_json())
     else:
-        _print_dlvo(out)
+        print("\n".join(out.summary()))
     return 0
 
 
-def _print_dlvo(o):
-    p = o["parameters"]
-    print(f"DLVO {o['geometry']}  vdW={o['vdw']}  EDL={o['edl']}{'  +Born' if o['born'] else ''}")
-    print(f"  radius {p['radius_m']:.3g} m, A = {p['hamaker_J']:.3g} J, zeta {p['zeta_particle_mV']:g} / "
-          f"{p['zeta_surface_mV']:g} mV, I = {p['ionic_strength_mM']:g} mM, z = {p['valence']:g}, "
-          f"T = {p['temperature_K']:g} K")
-    print(f"  Debye length        {o['debye_length_m'] * 1e9:.4g} nm")
-    if o["has_barrier"]:
-        where = " (at contact)" if o["barrier_at_contact"] else ""
-        print(f"  energy barrier      {o['barrier_kT']:.4g} kT at h = {o['barrier_h_m'] * 1e9:.4g} nm{where}")
-    else:
-        print("  energy barrier      none (attractive down to contact)")
-    if o["has_secondary_min"]:
-        print(f"  secondary minimum   {o['secondary_min_kT']:.4g} kT at h = {o['secondary_min_h_m'] * 1e9:.4g} nm")
-    else:
-        print("  secondary minimum   none")
-    print(f"  energy at contact   {o['energy_at_contact_kT']:.4g} kT (z0 = 0.165 nm)")
-    if "barrier_stats" in o:
-        s, r = o["barrier_stats"], o["roughness"]
-        print(f"  rough surface: R_asp = {r['asperity_radius_m']:.3g} m, S_cov = {r['coverage']:g}, "
-              f"{r['realizations']} realisations, mean asperity count {r['mean_asperity_count']:.4g}")
-        print(f"  barrier over realisations: mean {s['mean_kT']:.4g} kT, std {s['std_kT']:.4g}, "
-              f"min {s['min_kT']:.4g}, q05 {s['q05_kT']:.4g}, median {s['q50_kT']:.4g}, "
-              f"q95 {s['q95_kT']:.4g}, max {s['max_kT']:.4g}")
-    if "plot" in o:
-        print(f"  plot written to {o['plot']}")
-    print("  references:")
-    for r in o["references"]:
-        print(f"    - {r}")
-
-
-def _plot_dlvo(path, o, samples):
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    import numpy as np
-
-    ncol = 2 if samples is not None else 1
-    fig, axes = plt.subplots(1, ncol, figsize=(6.0 * ncol, 4.2), squeeze=False)
-    ax = axes[0, 0]
-    h = np.asarray(o["h_m"]) * 1e9
-    for k, style in (("vdw", "--"), ("edl", ":"), ("total", "-")):
-        ax.plot(h, o["energy_kT"][k], style, label=k)
-    if o["born"]:
-        ax.plot(h, o["energy_kT"]["born"], "-.", label="born")
-    tot = np.asarray(o["energy_kT"]["total"])
-    lim = max(5.0, 1.3 * max(o["barrier_kT"], 0.0), 3.0 * abs(o["secondary_min_kT"]))
-    ax.set_ylim(-lim, lim)
-    ax.set_xscale("log")
-    ax.axhline(0.0, color="0.6", lw=0.8)
-    if o["has_barrier"]:
-        ax.plot([o["barrier_h_m"] * 1e9], [o["barrier_kT"]], "o", label=f"barrier {o['barrier_kT']:.3g} kT")
-    ax.set_xlabel("gap h (nm)")
-    ax.set_ylabel("energy (kT)")
-    ax.set_title(f"{o['geometry']}, {o['vdw']} + {o['edl']}, I = {o['parameters']['ionic_strength_mM']:g} mM")
-    ax.legend(fontsize=8)
-    del tot
-    if samples is not None:
-        ax = axes[0, 1]
-        ax.hist(samples, bins=40, density=True, color="tab:orange", alpha=0.8)
-        ax.axvline(o["barrier_kT"], color="k", ls="--", label="smooth surface")
-        ax.set_xlabel("energy barrier (kT)")
-        ax.set_ylabel("PDF")
-        r = o["roughness"]
-        ax.set_title(f"R_asp = {r['asperity_radius_m'] * 1e9:.3g} nm, S_cov = {r['coverage']:g}")
-        ax.legend(fontsize=8)
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-
-
 def cmd_bench_roughness(a):
+    """``foulingjax bench roughness``: the rough-barrier estimator, JAX against NumPy."""
     _check("--realizations", a.realizations, lambda v: 1 <= v <= 10_000_000, "in [1, 1e7]")
     _check("--points", a.points, lambda v: 10 <= v <= 100_000, "in [10, 100000]")
     _check("--repeat", a.repeat, lambda v: 1 <= v <= 100, "in [1, 100]")
@@ -286,6 +102,7 @@ def cmd_bench_roughness(a):
 
 
 def cmd_bench_calibration(a):
+    """``foulingjax bench calibration``: loss and gradient cost, demo fit time."""
     _check("--repeat", a.repeat, lambda v: 1 <= v <= 100, "in [1, 100]")
     _jax(False)
     from .bench.calibration import run_calibration_bench
@@ -300,6 +117,7 @@ def cmd_bench_calibration(a):
 
 
 def cmd_bench_column(a):
+    """``foulingjax bench column``: column solvers, work-precision chart and stability map."""
     _check("--repeat", a.repeat, lambda v: 1 <= v <= 100, "in [1, 100]")
     _jax(False)
     from .bench.column import run_column_bench
@@ -332,6 +150,7 @@ def _emit_bench_json(a, res):
 
 
 def cmd_bench_happel(a):
+    """``foulingjax bench happel``: Happel-cell Brownian dynamics against Tufenkji-Elimelech."""
     _check("--n", a.n, lambda v: 100 <= v <= 10_000_000, "in [100, 1e7]")
     sizes = [float(x) for x in a.diameters.split(",")]
     vels = [float(x) for x in a.velocities.split(",")]
@@ -366,6 +185,7 @@ def cmd_bench_happel(a):
 
 
 def cmd_bench_dem(a):
+    """``foulingjax bench dem``: DEM throughput, LAMMPS side by side where available."""
     sizes = [int(x) for x in a.sizes.split(",")] if a.sizes else [1000, 10_000, 100_000]
     for n in sizes:
         _check("--sizes", n, lambda v: 2 <= v <= 2_000_000, "a comma list of integers in [2, 2e6]")
@@ -416,6 +236,7 @@ def _plot_column_fit(tree, path):
 
 
 def cmd_fit(a):
+    """``foulingjax fit``: a configured fit, the demo, or the synthetic recovery."""
     if not (a.demo or a.synthetic) and not a.config:
         raise UsageError("fit needs CONFIG.toml, --demo or --synthetic; got none")
     if a.config and not a.out:
@@ -628,16 +449,16 @@ def _fit_resuspension(a):
                "reduced_chi2": tree["reduced_chi2"], "converged": bool(tree["converged"]),
                "n_evaluations": tree["n_evaluations"], "wall_time_s": tree["wall_time_s"],
                "result_file": a.out, "plot": png, "message": tree["message"],
-               "hamaker_J": tree["hamaker_J"], "seed000_values": tree.get("seed000_values", {}),
+               "hamaker_J": tree["hamaker_J"], "reference_values": tree.get("reference_values", {}),
                "chi2_per_reweighting_round": tree.get("chi2_per_reweighting_round", [])}
     if a.json:
         print(json.dumps(_strict_json(summary)))
     else:
         print(f"fit {tree['name']}: reduced chi2 = {tree['reduced_chi2']:.3g} "
               f"({_fit_status(tree)})")
-        seed = tree.get("seed000_values", {})
+        seed = tree.get("reference_values", {})
         for k, v in summary["parameters"].items():
-            ref = f"   seed 000: {seed[k]:.4g}" if k in seed else ""
+            ref = f"   Henry's perspective: {seed[k]:.4g}" if k in seed else ""
             print(f"  {k:22s} {v['value']:.4g}  [{v['lower']:.4g}, {v['upper']:.4g}] (2 sigma){ref}")
         print(f"  {summary['n_evaluations']} evaluations, {summary['wall_time_s']:.1f} s; "
               f"results in {a.out}, plot {png}")
@@ -645,6 +466,7 @@ def _fit_resuspension(a):
 
 
 def cmd_predict(a):
+    """``foulingjax predict``: a fitted result at new conditions."""
     from pathlib import Path
 
     for name, v in (("RESULT", a.result), ("CONDITIONS", a.conditions)):
@@ -731,6 +553,7 @@ def _predict_resuspension(a, r):
 
 
 def cmd_bench_langevin(a):
+    """``foulingjax bench langevin``: Euler-Maruyama throughput, work-precision, stability map."""
     _check("--steps", a.steps, lambda v: 1 <= v <= 1_000_000, "in [1, 1e6]")
     sizes = [int(x) for x in a.sizes.split(",")] if a.sizes else [100_000, 1_000_000]
     for n in sizes:
@@ -779,46 +602,15 @@ def cmd_bench_langevin(a):
 
 # -- run resuspension ---------------------------------------------------------------
 
-_RES_FLOATS = {
-    "particle_diameter": ("--particle-diameter", "median particle diameter, m"),
-    "diameter_spread": ("--diameter-spread", "sigma of ln d of the log-normal size distribution, - (0: one size)"),
-    "particle_density": ("--particle-density", "particle density, kg/m^3"),
-    "surface_energy": ("--surface-energy", "surface energy gamma, J/m^2 (Hamaker approach: A = 24 pi z0^2 gamma)"),
-    "hamaker": ("--hamaker", "Hamaker constant particle-air-surface, J (overrides --surface-energy)"),
-    "modulus": ("--modulus", "effective contact modulus E*, Pa (JKR lever arm)"),
-    "z0": ("--z0", "contact distance, m"),
-    "asperity_radius": ("--asperity-radius", "asperity radius R_asp (large scale when bimodal), m"),
-    "coverage": ("--coverage", "asperity coverage S_cov, fraction in [0, 1)"),
-    "small_asperity_radius": ("--small-asperity-radius", "small-scale asperity radius, m (bimodal)"),
-    "small_coverage": ("--small-coverage", "small-scale coverage, fraction in [0, 1)"),
-    "exposure_time": ("--exposure-time", "exposure time, s"),
-    "fluid_density": ("--fluid-density", "fluid density, kg/m^3"),
-    "kinematic_viscosity": ("--kinematic-viscosity", "fluid kinematic viscosity, m^2/s"),
-    "drag_coefficient": ("--drag-coefficient", "O'Neill wall drag factor, -"),
-    "moment_arm": ("--moment-arm", "drag moment arm M_drag/(R F_drag), -"),
-    "fluctuation_rms": ("--fluctuation-rms", "rms/mean of the drag fluctuation, -"),
-    "frequency_plus": ("--frequency-plus", "drag up-crossing frequency in wall units n+, -"),
-    "cutoff": ("--cutoff", "asperity interaction cut-off d in S_eff, m"),
-}
-
-
 def _add_resuspension_args(p):
     from .scenes.resuspension import ResuspensionScene
 
-    dflt = ResuspensionScene()
-    for field, (opt, help_) in _RES_FLOATS.items():
-        p.add_argument(opt, type=float, default=None, help=f"{help_} (default {getattr(dflt, field)})")
+    declare.add_arguments(p, ResuspensionScene)
     p.add_argument("--smooth", action="store_true", help="smooth surface (no asperities)")
     p.add_argument("--single", action="store_true", help="single-scale roughness (drop the small scale)")
-    p.add_argument("--law", choices=("hamaker", "dmt", "jkr"), default=None,
-                   help="smooth-contact adhesion law (default hamaker = vdW at z0)")
     p.add_argument("--u-min", type=float, default=0.1, help="lowest friction velocity, m/s (default 0.1)")
     p.add_argument("--u-max", type=float, default=6.0, help="highest friction velocity, m/s (default 6)")
     p.add_argument("--points", type=int, default=30, help="friction velocities, log-spaced (default 30)")
-    p.add_argument("--realizations", type=int, default=None,
-                   help="surface draws per asperity count (default 16)")
-    p.add_argument("--n-sizes", type=int, default=None, help="Gauss-Hermite nodes over sizes (default 5)")
-    p.add_argument("--seed", type=int, default=None, help="random seed (default 0)")
     p.add_argument("--adhesion-samples", type=int, default=2000,
                    help="surface realisations for the adhesion-force distribution (default 2000)")
     _add_scene_outputs(p, "resuspension", laws=False)
@@ -827,155 +619,39 @@ def _add_resuspension_args(p):
 def _resuspension_scene(a):
     from .scenes.resuspension import ResuspensionScene
 
-    scene = _load_scene(a, ResuspensionScene, tuple(_RES_FLOATS) + ("law", "realizations", "n_sizes", "seed"),
-                        label="run resuspension",
-                        smooth_fields=("asperity_radius", "coverage", "small_asperity_radius", "small_coverage"))
+    scene = _declared_scene(a, ResuspensionScene, "run resuspension",
+                            smooth_fields=("asperity_radius", "coverage", "small_asperity_radius", "small_coverage"))
     if a.single and scene.bimodal:
         scene = scene.replace(small_asperity_radius=None, small_coverage=None).validate()
     return scene
 
 
 def cmd_run_resuspension(a):
-    import time
-
+    """``foulingjax run resuspension``: fraction remaining against friction velocity."""
     _check("--u-min", a.u_min, lambda v: v >= 0, ">= 0 m/s")
     _check("--u-max", a.u_max, lambda v: v > max(a.u_min, 0), "> --u-min")
     _check("--points", a.points, lambda v: 2 <= v <= 10000, "an integer in [2, 10000]")
     _check("--adhesion-samples", a.adhesion_samples, lambda v: 10 <= v <= 10_000_000, "an integer in [10, 1e7]")
     scene = _resuspension_scene(a)
-    import jax
-
-    jax.config.update("jax_enable_x64", True)
-    import jax.numpy as jnp
-
-    from .io import write_h5
-    from .scenes.resuspension import default_roughness, make_evaluator
+    _jax(False)
+    from .scenes.resuspension import run_resuspension
 
     lo = max(a.u_min, 1e-3)
     u = np.geomspace(lo, a.u_max, a.points)
     if a.u_min == 0:
         u = np.concatenate([[0.0], u])
-    t0 = time.perf_counter()
-    ev = make_evaluator(scene)
-    frac, mass = ev(jnp.asarray(u), scene.particle_diameter, default_roughness(scene))
-    smooth_ev = make_evaluator(scene.replace(asperity_radius=None, coverage=None,
-                                             small_asperity_radius=None, small_coverage=None))
-    frac_s, _ = smooth_ev(jnp.asarray(u), scene.particle_diameter, {})
-    frac, frac_s = np.asarray(frac), np.asarray(frac_s)
-    # the adhesion distribution behind the curve (median particle, Monte Carlo)
-    from .adhesion import AdhesionParams, Asperities, sample_adhesion, smooth_adhesion_force, smooth_lever_arm
-
-    pa = AdhesionParams(scene.particle_diameter / 2, scene.hamaker_J, scene.modulus, scene.z0)
-    if scene.rough:
-        small = Asperities(scene.small_asperity_radius, scene.small_coverage) if scene.bimodal else None
-        ct = sample_adhesion(jax.random.PRNGKey(scene.seed + 1), pa, Asperities(scene.asperity_radius, scene.coverage),
-                             a.adhesion_samples, scene.cutoff, scene.law, small=small)
-        samples = {"force_N": np.asarray(ct.force), "lever_arm_m": np.asarray(ct.lever_arm),
-                   "energy_J": np.asarray(ct.energy)}
-    else:
-        samples = {"force_N": np.atleast_1d(float(smooth_adhesion_force(pa, scene.law))),
-                   "lever_arm_m": np.atleast_1d(float(smooth_lever_arm(pa)))}
-    samples["moment_N_m"] = samples["force_N"] * samples["lever_arm_m"]
-
-    def _stats(x):
-        q = np.quantile(x, [0.05, 0.5, 0.95])
-        return {"mean": float(np.mean(x)), "std": float(np.std(x)), "q05": float(q[0]),
-                "q50": float(q[1]), "q95": float(q[2])}
-
-    adhesion_stats = {k: _stats(v) for k, v in samples.items()}
-    wall = time.perf_counter() - t0
-    half = None
-    if frac[0] > 0.5 > frac[-1]:
-        i = int(np.argmax(frac < 0.5))
-        half = float(np.interp(0.5, [frac[i], frac[i - 1]], [u[i], u[i - 1]]))
-    scene_d = {k: ("None" if v is None else v) for k, v in dataclasses.asdict(scene).items()}
-    tree = {"friction_velocity_m_s": u, "fraction_remaining": frac,
-            "fraction_remaining_smooth_surface": frac_s, "poisson_mass": float(mass),
-            "u_star_half_m_s": -1.0 if half is None else half, "scene": scene_d,
-            "hamaker_J": scene.hamaker_J, "wall_time_s": wall,
-            "adhesion_samples": samples, "adhesion_statistics": adhesion_stats,
-            "model": "rolling resuspension, quasi-static Rock'n'Roll rate (Reeks & Hall 2001) on "
-                     "rough-surface adhesion moments (seed 000)"}
-    write_h5(a.out, tree)
+    res = run_resuspension(scene, u, a.adhesion_samples)
+    res.to_hdf5(a.out)
     if a.plot:
-        import matplotlib
-
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
-
-        fig, ax = plt.subplots(figsize=(5, 3.6))
-        ax.semilogx(u[u > 0], frac[u > 0], label="rough surface")
-        ax.semilogx(u[u > 0], frac_s[u > 0], "--", label="smooth surface")
-        ax.set_xlabel("friction velocity u* (m/s)")
-        ax.set_ylabel(f"fraction remaining after {scene.exposure_time:g} s")
-        ax.set_ylim(0, 1.02)
-        ax.legend()
-        fig.tight_layout()
-        fig.savefig(a.plot, dpi=120)
-        plt.close(fig)
+        res.plot(a.plot)
     if a.json:
-        print(json.dumps(_strict_json({"friction_velocity_m_s": u.tolist(), "fraction_remaining": frac.tolist(),
-                          "fraction_remaining_smooth_surface": frac_s.tolist(),
-                          "u_star_half_m_s": half, "hamaker_J": scene.hamaker_J,
-                          "adhesion_statistics": adhesion_stats,
-                          "exposure_time_s": scene.exposure_time, "result_file": a.out,
-                          "plot": a.plot or None, "wall_time_s": wall,
-                          "scene": {k: (None if v == "None" else v) for k, v in scene_d.items()}})))
+        print(json.dumps(_strict_json(res.contract(a.out, a.plot))))
     else:
-        print(f"resuspension: d = {scene.particle_diameter:.3g} m, exposure {scene.exposure_time:g} s, "
-              f"A = {scene.hamaker_J:.3g} J, roughness "
-              + ("smooth" if not scene.rough else
-                 f"R_asp {scene.asperity_radius:.3g} m / S_cov {scene.coverage:.3g}"
-                 + (f" + {scene.small_asperity_radius:.3g} m / {scene.small_coverage:.3g}"
-                    if scene.bimodal else "")))
-        print(f"  {'u* (m/s)':>10s} {'remaining':>10s} {'smooth':>10s}")
-        for ui, fi, si in zip(u, frac, frac_s):
-            print(f"  {ui:10.4g} {fi:10.4f} {si:10.4f}")
-        fs, ms = adhesion_stats["force_N"], adhesion_stats["moment_N_m"]
-        print(f"  adhesion force (median particle): mean {fs['mean']:.3g} N, 5/50/95 % "
-              f"{fs['q05']:.3g}/{fs['q50']:.3g}/{fs['q95']:.3g} N; moment median {ms['q50']:.3g} N m")
-        print(f"  u* at 50 % removal: {half:.3g} m/s" if half else "  50 % removal not reached")
-        print(f"  wrote {a.out}" + (f" and {a.plot}" if a.plot else "") + f" ({wall:.1f} s)")
+        print("\n".join(res.summary(a.out, a.plot)))
     return 0
 
 
-def _load_scene(a, cls, fields, list_fields=(), label="run", smooth_fields=("asperity_radius", "coverage")):
-    """A scene dataclass from --scene TOML (if given) overridden by every option the user
-    set (``fields``: scalar options, ``list_fields``: comma-list options); errors are one
-    line naming the field."""
-    import tomllib
-
-    kw = {}
-    if a.scene:
-        try:
-            with open(a.scene, "rb") as fh:
-                kw.update(tomllib.load(fh))
-        except (OSError, tomllib.TOMLDecodeError) as e:
-            raise UsageError(f"--scene: cannot read {a.scene}: {e}") from None
-        unknown = set(kw) - {f.name for f in dataclasses.fields(cls)}
-        if unknown:
-            raise UsageError(f"--scene: unknown fields {sorted(unknown)}")
-        for k in list_fields:
-            if k in kw:
-                v = kw[k]
-                kw[k] = tuple(float(x) for x in (v if isinstance(v, (list, tuple)) else [v]))
-    for field in fields:
-        v = getattr(a, field)
-        if v is not None:
-            kw[field] = v
-    for field in list_fields:
-        v = getattr(a, field)
-        if v is not None:
-            kw[field] = _floats("--" + field.replace("_", "-"), v)
-    if getattr(a, "smooth", False):
-        kw.update({k: None for k in smooth_fields})
-    try:
-        return cls(**kw).validate()
-    except (ValueError, TypeError) as e:
-        raise UsageError(f"{label}: {e}") from None
-
-
-def _declared_scene(a, cls, label):
+def _declared_scene(a, cls, label, smooth_fields=("asperity_radius", "coverage")):
     """A declared scene (:mod:`foulingjax.declare`) from --scene TOML (if given)
     overridden by the options the user set; errors are one line naming the field."""
     import tomllib
@@ -987,10 +663,18 @@ def _declared_scene(a, cls, label):
                 mapping = tomllib.load(fh)
         except (OSError, tomllib.TOMLDecodeError) as e:
             raise UsageError(f"--scene: cannot read {a.scene}: {e}") from None
+    if getattr(a, "smooth", False):
+        mapping = dict(mapping or {}, **{k: None for k in smooth_fields})
     try:
         return declare.from_sources(cls, mapping, a, label=label)
     except (ValueError, TypeError) as e:
-        raise UsageError(f"{label}: {e}") from None
+        msg = str(e)
+        # name the option the user typed: "coverage must be ..." -> "--coverage must be ..."
+        for name, *_ in sorted(declare.fields_of(cls), key=lambda f: -len(f[0])):
+            if msg.startswith(name + " ") or msg.startswith(name + ":"):
+                msg = "--" + name.replace("_", "-") + msg[len(name):]
+                break
+        raise UsageError(f"{label}: {msg}") from None
 
 
 def _add_scene_outputs(p, stem, laws=True):
@@ -1034,14 +718,12 @@ def _floats(name, text):
 
 
 def cmd_run_column(a):
+    """``foulingjax run column``: packed-bed column plateaus and, with --curves, BTEC and RP."""
     import time
 
     from .scenes.column import ColumnScene
 
-    scene = _load_scene(a, ColumnScene, ("colloid_diameter", "collector_diameter", "porosity", "velocity",
-                                         "hamaker", "length", "particle_density", "viscosity", "temperature",
-                                         "asperity_radius", "coverage", "realizations", "seed", "vdw", "edl"),
-                        ("ionic_strength", "zeta_colloid", "zeta_collector"), "run column")
+    scene = _declared_scene(a, ColumnScene, "run column")
     _jax(False)
     from .io import write_h5
     from .scenes.column import run_column
@@ -1080,7 +762,7 @@ def cmd_run_column(a):
         except ValueError as e:
             raise UsageError(str(e)) from None
     res["wall_time_s"] = time.perf_counter() - t0
-    res["model"] = ("Tufenkji-Elimelech eta0 + energy-balance attachment on a rough collector (seed 000) "
+    res["model"] = ("Tufenkji-Elimelech eta0 + energy-balance attachment on a rough collector (Henry's perspective) "
                     "+ clean-bed filtration")
     cond = {k: ("None" if v is None else v) for k, v in res["conditions"].items()}
     write_h5(a.out, {**{k: v for k, v in res.items() if k != "conditions"}, "conditions": cond})
@@ -1137,15 +819,12 @@ def cmd_run_column(a):
 
 
 def cmd_run_deposition(a):
+    """``foulingjax run deposition``: parallel-plate deposition rate against ionic strength."""
     import time
 
     from .scenes.deposition import DepositionScene
 
-    scene = _load_scene(a, DepositionScene, ("particle_diameter", "zeta_particle", "zeta_surface", "hamaker",
-                                             "shear_rate", "distance", "concentration", "temperature",
-                                             "viscosity", "asperity_radius", "radius_spread", "coverage",
-                                             "realizations", "seed", "vdw", "edl"),
-                        ("ionic_strength",), "run deposition")
+    scene = _declared_scene(a, DepositionScene, "run deposition")
     _jax(False)
     from .io import write_h5
     from .scenes.deposition import run_deposition
@@ -1153,7 +832,7 @@ def cmd_run_deposition(a):
     t0 = time.perf_counter()
     res = run_deposition(scene, progress=_progress("run deposition"))
     res["wall_time_s"] = time.perf_counter() - t0
-    res["model"] = "Leveque perfect-sink flux x energy-balance attachment on a rough surface (seed 000)"
+    res["model"] = "Leveque perfect-sink flux x energy-balance attachment on a rough surface (Henry's perspective)"
     cond = {k: ("None" if v is None else v) for k, v in res["conditions"].items()}
     write_h5(a.out, {**{k: v for k, v in res.items() if k != "conditions"}, "conditions": cond})
     if a.plot:
@@ -1189,6 +868,7 @@ def cmd_run_deposition(a):
 
 
 def cmd_run_pore_clogging(a):
+    """``foulingjax run pore-clogging``: the pore of Agbangla, Climent & Bacchin (2014)."""
     from .scenes.pore_clogging import PoreScene
 
     scene = _declared_scene(a, PoreScene, "run pore-clogging")
@@ -1196,11 +876,11 @@ def cmd_run_pore_clogging(a):
     from .scenes.pore_clogging import run_pore_clogging
 
     res = run_pore_clogging(scene, progress=_progress("run pore-clogging"))
-    res["model"] = ("overdamped DEM (jax-md neighbour lists) with seed 001 DLVO and non-overlap forces, "
+    res["model"] = ("overdamped DEM (jax-md neighbour lists) with Agbangla et al. (2014) DLVO and non-overlap forces, "
                     "irreversible adhesion, " + (
                         "two-way coupled mesh-scale Darcy/Kozeny-Carman fluid (deposit as solid fraction, suspended "
                         "particles through their drag reaction)" if scene.fluid == "darcy" else
-                        "Stokes flow round the deposit (force-coupling resistance problem, seed 001 sec. 2.4; "
+                        "Stokes flow round the deposit (force-coupling resistance problem, Agbangla et al. (2014) sec. 2.4; "
                         "suspended particles carry no force into it)") + ", particle-tight inlet plane")
     res.to_hdf5(a.out)
     if a.plot:
@@ -1211,6 +891,7 @@ def cmd_run_pore_clogging(a):
 
 
 def cmd_run_microchannel(a):
+    """``foulingjax run microchannel``: the JKR microchannel study, case A.1 reduced."""
     from .scenes.microchannel import MicrochannelScene
 
     scene = _declared_scene(a, MicrochannelScene, "run microchannel")
@@ -1229,6 +910,7 @@ def cmd_run_microchannel(a):
 
 
 def cmd_run_throat(a):
+    """``foulingjax run throat``: the pore throat of Amir Hosseini & Tahmasebi (2023)."""
     from .scenes.throat import ThroatScene
 
     scene = _declared_scene(a, ThroatScene, "run throat")
@@ -1267,67 +949,15 @@ def _strict_json(x):
 
 def _print_clogging(a, res, scene):
     if a.json:
-        print(json.dumps(_strict_json({
-            "v_inj": np.asarray(res["v_inj"]).tolist(), "n_attached": np.asarray(res["n_attached"]).tolist(),
-            "k_over_k0": np.asarray(res["k_over_k0"]).tolist(),
-            "additional_resistance": np.asarray(res["additional_resistance"]).tolist(),
-            "coordination_histogram": np.asarray(res["coordination_histogram"]).tolist(),
-            "mean_coordination": res["mean_coordination"], "deposit_porosity": res["deposit_porosity"],
-            "v_inj_first_capture": res["v_inj_first_capture"], "stop_reason": res["stop_reason"],
-            **({"deposit_regions": res["deposit_regions"]} if "deposit_regions" in res else {}),
-            **{k: (np.asarray(res[k]).tolist() if k.startswith("coordination") and res[k] is not None else res[k])
-               for k in ("coordination_histogram_at_n", "mean_coordination_at_n", "v_inj_at_n") if k in res},
-            **{k: np.asarray(res[k]).tolist()
-               for k in ("deposit_v_inj", "deposit_porosity_series", "mean_coordination_series") if k in res},
-            "n_capped_steps": res.get("n_capped_steps", 0), "capped_fraction": res.get("capped_fraction"),
-            **{k: res[k] for k in ("dt_min", "rejected_blocks") if k in res},
-            **{k: (None if res[k] is None else np.asarray(res[k]).tolist())
-               for k in ("stokes_v_inj", "stokes_k_over_k0", "stokes_n_attached", "stokes_k_over_k0_at_n")
-               if k in res},
-            **({"force_scale_used": res["force_scale_used"]} if "force_scale_used" in res else {}),
-            "wall_time_s": res["wall_time_s"], "result_file": a.out, "plot": a.plot or None}), allow_nan=False))
-        _warn_capped(res)
-        _note_pumping(res)
-        return
-    v = np.asarray(res["v_inj"])
-    print(f"{a.scene_name}: {res['model']}")
-    print(f"  stopped at V_inj = {v[-1]:.3g} ({res['stop_reason']}); attached {res['n_attached'][-1]}, "
-          f"k/k0 = {res['k_over_k0'][-1]:.3g}, first capture at V_inj = {res['v_inj_first_capture']}")
-    print(f"  coordination histogram (0..6): {np.asarray(res['coordination_histogram']).tolist()}, "
-          f"mean {res['mean_coordination']:.3g}; deposit porosity {res['deposit_porosity']:.3g}")
-    if "stokes_k_over_k0" in res:
-        print("  deposit in Stokes flow (FCM resistance problem): k/k0 = "
-              + ", ".join(f"{k:.3g} ({n} attached, V_inj {v:.2g})" for v, k, n in
-                          zip(res["stokes_v_inj"], res["stokes_k_over_k0"], res["stokes_n_attached"])))
-    print(f"  wrote {a.out}" + (f" and {a.plot}" if a.plot else "") + f" ({res['wall_time_s']:.1f} s)")
-    _warn_capped(res)
-    _note_pumping(res)
-
-
-def _note_pumping(res, limit=1.01):
-    """Say so (stderr) when k/k0 rose above 1: a repulsive suspension held in at the inlet
-    plane pushes the fluid through its drag (README, pore clogging, seed 001 side by side),
-    so the reported k/k0 carries that push and is not a permeability of the deposit alone."""
-    k = np.asarray(res.get("k_over_k0", []), float)
-    if k.size and float(k.max()) > limit:
-        print(f"note: k/k0 rose to {float(k.max()):.3g} > 1: the repulsive suspension, held in at the inlet "
-              "plane, pushes the fluid through its drag (its osmotic pressure over the pore opening), and "
-              "k/k0 includes that push (README: pore clogging, seed 001 side by side)", file=sys.stderr)
-
-
-def _warn_capped(res, limit=0.01):
-    """Say so (stderr) when the overdamped step's displacement cap shaped the dynamics."""
-    f = res.get("capped_fraction")
-    if f is not None and f > limit:
-        print(f"warning: {100 * f:.0f} % of the free particle-steps hit the displacement cap (0.05 a per "
-              "step): the dynamics is limited by the time step, not by the forces, and capture counts are "
-              "not converged in dt (strong repulsion: the net forces on the suspended particles reach ~10 U); "
-              "rerun without --fixed-dt (the step then adapts) or with a smaller --dt until the share is "
-              "below 1 % (at phi_0 = 10 %, 30 F_h: --dt 0.0025)",
-              file=sys.stderr)
+        print(json.dumps(_strict_json(res.contract(a.out, a.plot)), allow_nan=False))
+    else:
+        print("\n".join(res.summary(a.scene_name, a.out, a.plot)))
+    for line in res.warnings():
+        print(line, file=sys.stderr)
 
 
 def build_parser():
+    """The argument parser of every ``foulingjax`` command."""
     p = _Parser(prog="foulingjax", description="Differentiable particulate-fouling simulator (JAX).")
     sub = p.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
     d = sub.add_parser("dlvo", help="DLVO profile, barrier and secondary minimum, smooth or rough surface",
@@ -1430,10 +1060,10 @@ def build_parser():
     b.set_defaults(func=lambda a: (b.print_help(), 0)[1])
     rn = sub.add_parser("run", help="built-in scenes")
     rsub = rn.add_subparsers(dest="scene_name", metavar="SCENE", parser_class=_Parser)
-    rp = rsub.add_parser("pore-clogging", help="seed 001 pore: colloids with DLVO forces clogging a pore (DEM + Darcy)",
-                         description="Colloids injected at a volume fraction flow towards a pore (seed 001: "
-                                     "40.32a x 24.96a x 10.24a, pore/particle 4, periodic across), with the seed "
-                                     "001 DLVO forces (repulsion F_pp, F_pw in units of the seed's force scale F_h, "
+    rp = rsub.add_parser("pore-clogging", help="Agbangla et al. (2014) pore: colloids with DLVO forces clogging a pore (DEM + Darcy)",
+                         description="Colloids injected at a volume fraction flow towards a pore (Agbangla et al. (2014): "
+                                     "40.32a x 24.96a x 10.24a, pore/particle 4, periodic across), with the paper "
+                                     "001 DLVO forces (repulsion F_pp, F_pw in units of the paper's force scale F_h, "
                                      "here 0.065 (Darcy) or 0.0975 (--fluid stokes) x 6 pi mu a U_ref from the "
                                      "seed's sec. 4.3 critical velocity), "
                                      "irreversible adhesion on contact, overdamped DEM on jax-md neighbour lists "
@@ -1449,8 +1079,8 @@ def build_parser():
                          "repulsion the capture counts then depend on dt: see capped_fraction)")
     _add_scene_outputs(rp, "pore_clogging", laws=False)
     rp.set_defaults(func=cmd_run_pore_clogging)
-    rm = rsub.add_parser("microchannel", help="seed 004: adhesive (JKR) microparticles aggregating in a channel",
-                         description="Rigid microparticles injected into a cylindrical microchannel (seed 004 "
+    rm = rsub.add_parser("microchannel", help="the JKR microchannel study: adhesive (JKR) microparticles aggregating in a channel",
+                         description="Rigid microparticles injected into a cylindrical microchannel (the JKR microchannel study "
                                      "case A.1, reduced: radius 30 um, length 0.3 mm, E = 1 MPa), JKR contacts, "
                                      "Stokes drag in Poiseuille flow, freeze on wall contact; inertial DEM on "
                                      "jax-md neighbour lists. Writes HDF5 time series (v_inj, n_attached, "
@@ -1478,30 +1108,17 @@ def build_parser():
                                      "(vdW at z0 with the asperity model, single or bimodal roughness), moment "
                                      "balance M_drag = 1.4 R F_drag vs M_adh = F_adh a0, quasi-static "
                                      "Rock'n'Roll rate. Default: 10 um alumina on stainless steel in air, 1 s, "
-                                     "seed 000 bimodal roughness. SI units.")
+                                     "Henry's perspective bimodal roughness. SI units.")
     _add_resuspension_args(rr)
     rr.set_defaults(func=cmd_run_resuspension)
     rc = rsub.add_parser("column", help="packed-bed column: eta0, alpha and breakthrough plateau vs ionic strength",
                          description="Single-collector efficiency (Tufenkji-Elimelech), attachment efficiency "
-                                     "(energy balance on a rough collector, seed 000) and clean-bed breakthrough "
+                                     "(energy balance on a rough collector, Henry's perspective) and clean-bed breakthrough "
                                      "plateau per ionic strength. Default: 1.1 um latex in 510 um glass beads at "
                                      "4 m/day, 6/20/50 mM (the Li columns), measured zetas. SI units except "
                                      "ionic strength (mM), zeta (mV) and pore velocity (m/day).")
-    rc.add_argument("--colloid-diameter", type=float, default=None, help="colloid diameter, m (default 1.1e-6)")
-    rc.add_argument("--collector-diameter", type=float, default=None, help="collector diameter, m (default 5.1e-4)")
-    rc.add_argument("--porosity", type=float, default=None, help="bed porosity, - (default 0.375)")
-    rc.add_argument("--velocity", type=float, default=None, help="pore velocity, m/day (default 4)")
-    rc.add_argument("--ionic-strength", default=None, help="ionic strength, mM, one or a comma list (default 6,20,50)")
-    rc.add_argument("--zeta-colloid", default=None, help="colloid zeta, mV, one or one per ionic strength "
-                    "(default: measured, Johnson 2018)")
-    rc.add_argument("--zeta-collector", default=None, help="collector zeta, mV, one or one per ionic strength")
-    rc.add_argument("--hamaker", type=float, default=None, help="Hamaker constant, J (default 7.17e-21)")
-    rc.add_argument("--length", type=float, default=None, help="column length, m (default 0.20)")
-    rc.add_argument("--particle-density", type=float, default=None, help="colloid density, kg/m^3 (default 1055)")
-    rc.add_argument("--viscosity", type=float, default=None, help="water viscosity, Pa s (default 9.8e-4)")
-    rc.add_argument("--temperature", type=float, default=None, help="temperature, K (default 298.2)")
-    rc.add_argument("--asperity-radius", type=float, default=None, help="collector asperity radius, m (default 3e-8)")
-    rc.add_argument("--coverage", type=float, default=None, help="asperity coverage, fraction (default 0.03)")
+    from .scenes.column import ColumnScene
+    declare.add_arguments(rc, ColumnScene)
     rc.add_argument("--smooth", action="store_true", help="smooth collector (no asperities)")
     rc.add_argument("--curves", default=None, metavar="RESULT.h5",
                     help="also the breakthrough-elution curve (0-10 PV) and retention profile (ten 2-cm segments) "
@@ -1514,29 +1131,18 @@ def build_parser():
                                                             "(default 3.3e6)")
     rc.add_argument("--injection-pv", type=float, default=3.0, help="pulse length for --curves, pore volumes "
                                                                     "(default 3)")
-    _add_scene_outputs(rc, "column")
+    _add_scene_outputs(rc, "column", laws=False)
     rc.set_defaults(func=cmd_run_column)
     rd = rsub.add_parser("deposition", help="parallel-plate chamber: normalised deposition rate vs ionic strength",
                          description="Deposition flux, rate normalised by the perfect-sink (Leveque) rate and "
                                      "Sherwood number vs ionic strength on smooth and rough surfaces (energy-balance "
-                                     "attachment, seed 000). Default: 0.8 um polystyrene onto PMMA, asperities 5-50 nm "
+                                     "attachment, Henry's perspective). Default: 0.8 um polystyrene onto PMMA, asperities 5-50 nm "
                                      "covering 8 % (illustrative zetas and Hamaker: give measured ones). SI units "
                                      "except ionic strength (mM) and zeta (mV).")
-    rd.add_argument("--particle-diameter", type=float, default=None, help="particle diameter, m (default 8e-7)")
-    rd.add_argument("--ionic-strength", default=None, help="ionic strength, mM, one or a comma list (default 1,3,10,30,100)")
-    rd.add_argument("--zeta-particle", type=float, default=None, help="particle zeta, mV (default -40, illustrative)")
-    rd.add_argument("--zeta-surface", type=float, default=None, help="surface zeta, mV (default -20, illustrative)")
-    rd.add_argument("--hamaker", type=float, default=None, help="Hamaker constant, J (default 1e-20, illustrative)")
-    rd.add_argument("--shear-rate", type=float, default=None, help="wall shear rate, 1/s (default 15)")
-    rd.add_argument("--distance", type=float, default=None, help="distance from the chamber inlet, m (default 0.03)")
-    rd.add_argument("--concentration", type=float, default=None, help="particle concentration, 1/m^3 (default 1e14)")
-    rd.add_argument("--temperature", type=float, default=None, help="temperature, K (default 298.15)")
-    rd.add_argument("--viscosity", type=float, default=None, help="viscosity, Pa s (default 8.9e-4)")
-    rd.add_argument("--asperity-radius", type=float, default=None, help="median asperity radius, m (default 1.58e-8)")
-    rd.add_argument("--radius-spread", type=float, default=None, help="sigma of ln asperity radius, - (default 0.576)")
-    rd.add_argument("--coverage", type=float, default=None, help="asperity coverage, fraction (default 0.08)")
+    from .scenes.deposition import DepositionScene
+    declare.add_arguments(rd, DepositionScene)
     rd.add_argument("--smooth", action="store_true", help="smooth surface only")
-    _add_scene_outputs(rd, "deposition")
+    _add_scene_outputs(rd, "deposition", laws=False)
     rd.set_defaults(func=cmd_run_deposition)
     rn.set_defaults(func=lambda a: (rn.print_help(), 0)[1])
     f = sub.add_parser("fit", help="calibrate roughness, Hamaker and zeta parameters to a data set",
@@ -1578,6 +1184,7 @@ def build_parser():
 
 
 def main(argv=None):
+    """Entry point of the ``foulingjax`` command; returns the exit status (2 on bad input)."""
     parser = build_parser()
     try:
         a = parser.parse_args(argv)
@@ -1587,6 +1194,10 @@ def main(argv=None):
         return a.func(a)
     except UsageError as e:
         print(str(e).splitlines()[0], file=sys.stderr)
+        return 2
+    except ValueError as e:  # input the kernels refuse (out of range, unstable step): one line, no traceback
+        lines = str(e).splitlines()
+        print(f"foulingjax: {lines[0] if lines else type(e).__name__}", file=sys.stderr)
         return 2
 
 

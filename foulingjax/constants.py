@@ -21,19 +21,19 @@ VACUUM_PERMITTIVITY = 8.8541878128e-12
 ROOM_TEMPERATURE = 298.15
 #: Relative permittivity of water at 25 C.
 WATER_PERMITTIVITY = 78.5
-#: Default retardation wavelength of the dispersion interaction, m (seed 000, Gregory 1981).
+#: Default retardation wavelength of the dispersion interaction, m (Henry's perspective, Gregory 1981).
 RETARDATION_WAVELENGTH = 100e-9
-#: Contact (minimum) separation z0, m. The energy-balance criterion of seed 000 as
-#: implemented in Code_Saturne scans the DLVO profile from z0 = 0.165 nm (DESIGN.md);
-#: seed 000's adhesion slide quotes 0.169 nm for the vdW contact distance, which the
+#: Contact (minimum) separation z0, m. The energy-balance criterion of Henry's perspective as
+#: implemented in Code_Saturne scans the DLVO profile from z0 = 0.165 nm;
+#: Henry's adhesion slide quotes 0.169 nm for the vdW contact distance, which the
 #: adhesion kernels may use instead. Below z0 the DLVO kernels are continued flat
 #: (see :func:`clamp_gap`).
 CONTACT_DISTANCE = 0.165e-9
 
 
 # Constant combinations formed once in double precision, so that float32 kernels and
-# their gradients never form products like (k_B T)^2 ~ 1e-41 that underflow (DESIGN.md:
-# float32 must be safe).
+# their gradients never form products like (k_B T)^2 ~ 1e-41 that underflow (float32
+# must be safe).
 _KAPPA2_COEF = 2.0 * AVOGADRO * ELEMENTARY_CHARGE**2 / (VACUUM_PERMITTIVITY * BOLTZMANN)
 #: e / k_B in K/V and k_B / e in V/K (thermal voltage per kelvin).
 E_OVER_K = ELEMENTARY_CHARGE / BOLTZMANN
@@ -59,7 +59,7 @@ def debye_length(ionic_strength, temperature=ROOM_TEMPERATURE, permittivity=WATE
     I = (1/2) sum_i c_i z_i^2 in mol/m^3 (= mM). For a symmetric z:z salt of
     concentration c, I = z^2 c: use :func:`debye_length_salt` to pass (c, z).
     The valence therefore enters the Debye length only through I; it enters the
-    EDL kernels through the reduced potential z e psi / k_B T (seed 000, EDL slide).
+    EDL kernels through the reduced potential z e psi / k_B T (Henry's perspective, EDL slide).
     Check value: 0.304 nm / sqrt(I / (1 mol/L)) in water at 25 C (Israelachvili,
     Intermolecular and Surface Forces, 3rd ed., eq. 14.37).
     """
@@ -76,13 +76,13 @@ def debye_length_salt(concentration, valence=1.0, temperature=ROOM_TEMPERATURE,
 
 
 def reduced_potential(potential, valence=1.0, temperature=ROOM_TEMPERATURE):
-    """Reduced surface potential Phi = z e psi / (k_B T) (seed 000, Bell et al. slide)."""
+    """Reduced surface potential Phi = z e psi / (k_B T) (Henry's perspective, Bell et al. slide)."""
     return valence * E_OVER_K * potential / temperature
 
 
 def ohshima_effective_potential(potential, radius, kappa, valence=1.0,
                                 temperature=ROOM_TEMPERATURE):
-    """Ohshima's effective reduced surface potential of a sphere (seed 000, EDL slide):
+    """Ohshima's effective reduced surface potential of a sphere (Henry's perspective, EDL slide):
 
     Y = 8 tanh(Phi/4) / (1 + sqrt(1 - (2 kappa R + 1)/(kappa R + 1)^2 tanh^2(Phi/4)))
 

@@ -22,6 +22,8 @@ import argparse
 import dataclasses
 import math
 import re
+import types
+import typing
 from typing import Any, get_type_hints
 
 __all__ = ["param", "Interval", "fields_of", "validate", "check_value", "add_arguments", "from_args", "from_mapping",
@@ -43,6 +45,8 @@ class Interval:
         self.lo, self.hi = float(m.group(2)), float(m.group(3))
 
     def contains(self, v):
+        """Whether the number ``v`` lies in the interval (False for NaN, bools and
+        non-numbers)."""
         if not (isinstance(v, (int, float)) and not isinstance(v, bool)) or math.isnan(v):
             return False
         lo_ok = v >= self.lo if self.lo_closed else v > self.lo
@@ -74,14 +78,25 @@ def param(default, *, unit="", range=None, choices=None, help="", static=False, 
     return dataclasses.field(default=default, metadata={"declare": meta})
 
 
+def _split_optional(typ):
+    """(base type, optional) of an annotation such as ``float | None``."""
+    if isinstance(typ, types.UnionType) or typing.get_origin(typ) is typing.Union:
+        args = [t for t in typing.get_args(typ) if t is not type(None)]
+        return (args[0] if len(args) == 1 else Any), True
+    return typ, False
+
+
 def fields_of(cls):
-    """[(name, type, default, metadata)] of the declared fields of a scene class."""
+    """[(name, type, default, metadata)] of the declared fields of a scene class. The
+    type is the base type (``float``, ``int``, ``bool``, ``str`` or ``tuple``, a tuple
+    of numbers); ``metadata["optional"]`` is True where None is allowed."""
     hints = get_type_hints(cls)
     out = []
     for f in dataclasses.fields(cls):
         meta = f.metadata.get("declare")
         if meta is not None:
-            out.append((f.name, hints[f.name], f.default, meta))
+            typ, optional = _split_optional(hints[f.name])
+            out.append((f.name, typ, f.default, dict(meta, optional=optional)))
     return out
 
 
@@ -95,13 +110,25 @@ def _describe(meta, typ):
         parts.append("one of " + ", ".join(str(c) for c in meta["choices"]))
     if typ is int:
         parts.insert(0, "an integer")
+    if typ is tuple:
+        parts.insert(0, "one or more numbers" + (" each" if parts else ""))
     if typ is bool:
         parts.append("true or false")
-    return " ".join(parts) if parts else "a value"
+    text = " ".join(parts) if parts else "a value"
+    return text + (" (or None)" if meta.get("optional") else "")
 
 
 def check_value(name, value, typ, meta):
     """Raise ValueError unless ``value`` is of the declared type and inside the range."""
+    if value is None and meta.get("optional"):
+        return
+    if typ is tuple:
+        ok = isinstance(value, (tuple, list)) and len(value) > 0 and all(
+            isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+            and (meta["range"] is None or meta["range"].contains(v)) for v in value)
+        if not ok:
+            raise ValueError(f"{name} must be {_describe(meta, typ)}; got {value!r}")
+        return
     if typ is bool:
         ok = isinstance(value, bool)
     elif typ is int:
@@ -150,6 +177,8 @@ def add_arguments(parser, cls, exclude=()):
             allowed = "; one of " + ", ".join(map(str, meta["choices"]))
         if typ is int:
             allowed += ", an integer"
+        if typ is tuple:
+            allowed += "; one value or a comma list"
         text = f"{meta['help']}{unit} (default {default}{allowed})".replace("%", "%%")
         names = (opt,) + meta["aliases"]
         if typ is bool:
@@ -163,6 +192,8 @@ def add_arguments(parser, cls, exclude=()):
 def _converter(opt, typ):
     def conv(text):
         try:
+            if typ is tuple:
+                return tuple(float(x) for x in text.split(","))
             if typ is int:
                 v = float(text)
                 if not v.is_integer():
@@ -170,7 +201,8 @@ def _converter(opt, typ):
                 return int(v)
             return typ(text)
         except ValueError:
-            kind = {int: "an integer", float: "a number"}.get(typ, typ.__name__)
+            kind = {int: "an integer", float: "a number", tuple: "a number or a comma list of numbers"}.get(
+                typ, typ.__name__)
             raise argparse.ArgumentTypeError(f"{opt} must be {kind}; got {text!r}") from None
     conv.__name__ = typ.__name__
     return conv
@@ -196,6 +228,11 @@ def from_sources(cls, mapping=None, args=None, label="scene"):
         raise ValueError(f"{label}: unknown key(s) {', '.join(unknown)}; known: {', '.join(sorted(known))}")
     if args is not None:
         kw.update({name: getattr(args, name) for name in known if getattr(args, name, None) is not None})
+    for name, typ, _, _ in fields_of(cls):
+        if typ is tuple and isinstance(kw.get(name), (int, float)) and not isinstance(kw.get(name), bool):
+            kw[name] = (kw[name],)
+        elif typ is tuple and isinstance(kw.get(name), list):
+            kw[name] = tuple(kw[name])
     obj = cls(**kw)
     check = getattr(obj, "validate", None)
     return check() if callable(check) else validate(obj)

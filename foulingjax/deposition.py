@@ -1,6 +1,6 @@
-"""Attachment step and clean-bed filtration (model level: *attachment*, seed 000).
+"""Attachment step and clean-bed filtration (model level: *attachment*, Henry's perspective).
 
-Attachment criterion (energy balance of seed 000, Brownian form). A colloid reaching
+Attachment criterion (energy balance of Henry's perspective, Brownian form). A colloid reaching
 the interaction zone deposits if its wall-normal kinetic energy exceeds the energy
 barrier of the local surface realisation. For Brownian particles that energy is
 thermal: the wall-normal velocity of the particles crossing a plane towards the wall is
@@ -40,7 +40,7 @@ from jax.scipy.special import erfc, gammainc
 
 from .constants import BOLTZMANN, ROOM_TEMPERATURE, to_kT
 from .interactions.dlvo import DLVOModel, DLVOParams, find_barrier
-from .roughness import Roughness, _poisson_logpmf, mean_asperity_count, rough_barrier
+from .roughness import Roughness, mean_asperity_count, poisson_expectation, rough_barrier
 
 __all__ = [
     "attachment_probability", "attachment_event", "attachment_efficiency_smooth", "attachment_efficiency_rough",
@@ -66,7 +66,7 @@ def attachment_probability(barrier_kT, criterion="boltzmann"):
 
 
 def attachment_event(key, barrier_kT, criterion="boltzmann"):
-    """The 0/1 attachment event of plain simulation (seed 000 energy balance): one
+    """The 0/1 attachment event of plain simulation (Henry's perspective energy balance): one
     wall-normal kinetic energy per arriving particle, drawn from the distribution the
     criterion assumes, compared with its barrier. ``boltzmann``: flux-weighted
     Maxwellian velocities, m v^2 / 2kT ~ Exp(1); ``maxwell``: plain Maxwellian,
@@ -89,18 +89,14 @@ def attachment_efficiency_smooth(p: DLVOParams, model: DLVOModel = DLVOModel(), 
 
 
 def _count_window(p, rough, draws, n_window):
-    """Counts k_lo .. k_lo + n_window - 1 centred on the Poisson mean (k_lo an integer,
-    no gradient), their log-pmf (differentiable in lambda), and the draws of those counts
-    (draws indexed by the absolute count, shape (K + 1, M, K))."""
+    """The first count k_lo of a window of ``n_window`` consecutive counts centred on the
+    Poisson mean (an integer, no gradient) and the draws of those counts (draws indexed
+    by the absolute count, shape (K + 1, M, K))."""
     kmax = draws.u.shape[0] - 1
-    lam = mean_asperity_count(p, rough)
-    lam_s = lax.stop_gradient(lam)
+    lam_s = lax.stop_gradient(mean_asperity_count(p, rough))
     k_lo = jnp.clip(jnp.floor(lam_s - 0.5 * (n_window - 1)), 0, max(kmax - n_window + 1, 0)).astype(jnp.int32)
-    ks = k_lo + jnp.arange(n_window)
-    logw = _poisson_logpmf(ks.astype(lam.dtype), lam)
-    sub_u = lax.dynamic_slice_in_dim(draws.u, k_lo, n_window, axis=0)
-    sub_z = lax.dynamic_slice_in_dim(draws.z, k_lo, n_window, axis=0)
-    return ks, logw, sub_u, sub_z
+    window = type(draws)(*(lax.dynamic_slice_in_dim(x, k_lo, n_window, axis=0) for x in draws))
+    return k_lo, window
 
 
 def log_attachment_efficiency_rough(p: DLVOParams, rough: Roughness, model: DLVOModel, draws, n_window,
@@ -109,18 +105,17 @@ def log_attachment_efficiency_rough(p: DLVOParams, rough: Roughness, model: DLVO
     finite (and its gradient too) when alpha underflows (barriers of hundreds of kT, as
     on smooth surfaces). Same estimator and arguments as
     :func:`attachment_efficiency_rough`."""
-    ks, logw, sub_u, sub_z = _count_window(p, rough, draws, n_window)
+    k_lo, window = _count_window(p, rough, draws, n_window)
     m = draws.u.shape[1]
 
     # no jax.checkpoint: rough_barrier's grid scan carries no gradient (envelope theorem),
     # so reverse mode stores only the one-separation re-evaluation per realisation
-    def per_k(args):
-        u, z, k = args
-        b = jax.vmap(lambda uu, zz: rough_barrier(p, rough, model, type(draws)(uu, zz), k, points)[0])(u, z)
+    def per_count(d, k):
+        b = jax.vmap(lambda dd: rough_barrier(p, rough, model, dd, k, points)[0])(d)
         return jax.nn.logsumexp(-to_kT(b, p.temperature)) - jnp.log(m)
 
-    vals = lax.map(per_k, (sub_u, sub_z, ks))
-    return jax.nn.logsumexp(logw + vals)
+    return poisson_expectation(per_count, mean_asperity_count(p, rough), window, k_lo, log=True,
+                               checkpoint=False)[0]
 
 
 def attachment_efficiency_rough(p: DLVOParams, rough: Roughness, model: DLVOModel, draws, n_window,
@@ -132,18 +127,13 @@ def attachment_efficiency_rough(p: DLVOParams, rough: Roughness, model: DLVOMode
     count (each count always uses the same random numbers: common random numbers
     across a fit, continuous up to the truncated Poisson mass). Returns (alpha,
     poisson_mass_in_window)."""
-    ks, logw, sub_u, sub_z = _count_window(p, rough, draws, n_window)
-    w = jnp.exp(logw)
+    k_lo, window = _count_window(p, rough, draws, n_window)
 
-    @jax.checkpoint
-    def per_k(args):
-        u, z, k = args
-        d = type(draws)(u, z)
-        b = jax.vmap(lambda uu, zz: rough_barrier(p, rough, model, type(draws)(uu, zz), k, points)[0])(d.u, d.z)
+    def per_count(d, k):
+        b = jax.vmap(lambda dd: rough_barrier(p, rough, model, dd, k, points)[0])(d)
         return jnp.mean(attachment_probability(to_kT(b, p.temperature), criterion))
 
-    vals = lax.map(per_k, (sub_u, sub_z, ks))
-    return jnp.sum(w * vals), jnp.sum(w)
+    return poisson_expectation(per_count, mean_asperity_count(p, rough), window, k_lo)
 
 
 def secondary_minimum_capture(depth_kT):

@@ -50,7 +50,19 @@ def _atomic_write(path, suffix, write):
 
 
 def write_h5(path, tree: dict):
-    """Write a nested dict (arrays, numbers, strings, lists of strings/dicts)."""
+    """Write a nested dict (arrays, numbers, strings, lists of strings/dicts) to HDF5, atomically.
+
+    Dicts become groups, strings and None (stored as the string "None") become
+    attributes, lists of strings become string datasets, lists of dicts become JSON
+    attributes, and everything else a dataset (``np.asarray`` of the value).
+
+    Args:
+        path: output file path (its folder is created if needed).
+        tree: the nested dict to write.
+
+    Returns:
+        The path written, as a string.
+    """
     def write(tmp):
         with h5py.File(tmp, "w") as f:
             for k, v in tree.items():
@@ -79,13 +91,34 @@ def _get(obj):
 
 
 def read_h5(path):
+    """Read an HDF5 file written by :func:`write_h5` back into a nested dict.
+
+    Attributes and datasets of a group become keys of one dict; JSON attributes (lists
+    of dicts) are decoded and string datasets become lists of str. None values come
+    back as the string "None".
+
+    Args:
+        path: the HDF5 file.
+
+    Returns:
+        The nested dict.
+    """
     with h5py.File(path, "r") as f:
         return _get(f)
 
 
 def atomic_savefig(fig, path, dpi=120):
     """Save a matplotlib figure through a temporary file in the same directory and a
-    rename, so that an interrupted save never leaves a truncated PNG at ``path``."""
+    rename, so that an interrupted save never leaves a truncated PNG at ``path``.
+
+    Args:
+        fig: the matplotlib figure.
+        path: output path; its suffix sets the format (PNG when it has none).
+        dpi: resolution in dots per inch.
+
+    Returns:
+        The path written, as a string.
+    """
     suffix = Path(path).suffix
     return _atomic_write(path, suffix + ".tmp",
                          lambda tmp: fig.savefig(tmp, dpi=dpi, format=suffix.lstrip(".") or "png"))

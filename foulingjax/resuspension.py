@@ -1,5 +1,5 @@
 """Rolling resuspension of particles from a rough wall in a turbulent boundary layer
-(seed 000, "A one-point PDF approach for colloidal resuspension").
+(Henry's perspective, "A one-point PDF approach for colloidal resuspension").
 
 Forces and moments
 ------------------
@@ -7,7 +7,7 @@ Forces and moments
   R u*/nu < ~5): O'Neill (1968) F = 1.7009 x 6 pi mu R U(R) with U(R) = u*^2 R / nu, i.e.
   F_drag = 1.7009 x 6 pi rho u*^2 R^2 (~32 rho u*^2 R^2). Lift is neglected (small
   next to drag for these particles, as in Reeks & Hall 2001 for the rolling mode).
-* Moments about the contact (seed 000): M_drag = 1.4 R F_drag, M_adh = F_adh a0,
+* Moments about the contact (Henry's perspective): M_drag = 1.4 R F_drag, M_adh = F_adh a0,
   I = 7 m R^2 / 5 (moment of inertia about the contact point).
 * Fluctuations: F_drag(t) = <F_drag> (1 + eps xi(t)), i.e. the streamwise fluid
   velocity seen at the particle centre fluctuates with relative rms eps. xi is a
@@ -23,7 +23,7 @@ Forces and moments
 
 Models
 ------
-* :func:`simulate_rolling` ``mode="dynamic"``: the seed's equation I dw/dt = M_drag -
+* :func:`simulate_rolling` ``mode="dynamic"``: the paper's equation I dw/dt = M_drag -
   M_adh integrated in time for every particle; the particle rocks about its contact
   when the drag moment exceeds the adhesion moment, comes back to rest when it falls
   below, and is resuspended once it has rolled over its contact (rotation angle
@@ -82,7 +82,7 @@ AIR = Fluid(1.181, 1.539e-5)
 
 class DragClosure(NamedTuple):
     """drag_coefficient: O'Neill's wall factor 1.7009; moment_arm: M_drag / (R F_drag)
-    (1.4, seed 000); fluctuation_rms: rms / mean of the drag (0.2); frequency_plus:
+    (1.4, Henry's perspective); fluctuation_rms: rms / mean of the drag (0.2); frequency_plus:
     mean up-crossing frequency of the drag in wall units n+ = n nu / u*^2 (0.00658);
     both last values from Reeks & Hall (2001)."""
 
@@ -184,6 +184,18 @@ def check_rolling_step(dt, T, t_roll, max_fraction=0.2):
 
 
 class RollingResult(NamedTuple):
+    """Result of :func:`simulate_rolling`.
+
+    Attributes:
+        fraction_remaining: fraction of the ensemble still attached at the last
+            recording time ``times[-1]``.
+        times: recording times (records,), s: dt x steps-per-record x (1, 2, ...). The
+            step count is rounded down to a whole number of steps per record, so
+            ``times[-1]`` can fall short of the requested exposure time.
+        history: fraction remaining at the recording times (records,).
+        attached: (N,) bool, the final state of each particle.
+    """
+
     fraction_remaining: Any   # at the end of the exposure
     times: Any                # recording times, s
     history: Any              # fraction remaining at the recording times
@@ -195,7 +207,7 @@ def simulate_rolling(key, adhesion_moment, radius, lever_arm, particle_density, 
                      closure: DragClosure = DragClosure(), mode="dynamic", records=50,
                      check=True):
     """Monte Carlo of the rolling model for an ensemble (arrays of shape (N,)), one
-    independent drag history per particle; ``mode`` "dynamic" (seed 000 moment balance)
+    independent drag history per particle; ``mode`` "dynamic" (Henry's perspective moment balance)
     or "quasi-static" (force balance) on the same random numbers. Streams the
     fraction remaining at ``records`` times instead of storing trajectories."""
     if mode not in ("dynamic", "quasi-static"):

@@ -1,4 +1,4 @@
-"""Surface roughness: smooth plate + hemispherical asperities (seed 000, "Model for
+"""Surface roughness: smooth plate + hemispherical asperities (Henry's perspective, "Model for
 surface roughness" and "Model for the interaction energies between rough surface"
 slides; Henry et al., Langmuir 27 (2011) 4603).
 
@@ -19,7 +19,7 @@ Model
   with h the height of the particle's lowest point above the plate and gap_i the true
   surface-to-surface gap to asperity i, sqrt(rho_i^2 + (R + h)^2) - R - R_i. The
   sphere-asperity term uses the sphere-sphere law of the model (Gregory sphere-sphere
-  when the plate law is Gregory/Czarnecki, as in seed 000).
+  when the plate law is Gregory/Czarnecki, as in Henry's perspective).
 
 Scan and barrier
 ----------------
@@ -54,9 +54,9 @@ from .constants import to_kT
 from .interactions.dlvo import DLVOModel, DLVOParams, edl_energy, vdw_energy
 
 __all__ = [
-    "Roughness", "effective_area", "mean_asperity_count", "poisson_cap", "count_window",
+    "Roughness", "effective_area", "mean_asperity_count", "poisson_cap", "count_window", "MAX_MEAN_COUNT",
     "RoughDraws", "make_draws", "rough_energy", "rough_barrier", "rough_barrier_batch",
-    "sample_barriers", "barrier_statistics", "expected_over_roughness",
+    "sample_barriers", "barrier_statistics", "expected_over_roughness", "poisson_expectation",
 ]
 
 
@@ -70,7 +70,7 @@ class Roughness(NamedTuple):
 
 
 def effective_area(particle_radius, asperity_radius, kappa):
-    """S_eff = 2.5 pi (2 R_part + R_asp + 10/kappa)(R_asp + 10/kappa) in m^2 (seed 000)."""
+    """S_eff = 2.5 pi (2 R_part + R_asp + 10/kappa)(R_asp + 10/kappa) in m^2 (Henry's perspective)."""
     return (2.5 * jnp.pi * (2.0 * particle_radius + asperity_radius + 10.0 / kappa)
             * (asperity_radius + 10.0 / kappa))
 
@@ -86,11 +86,40 @@ def _poisson_logpmf(k, lam):
     return k * jnp.log(lam) - lam - lax.lgamma(k + 1.0)
 
 
-def poisson_cap(lam, tol=1e-9):
-    """Host-side: smallest K with P(N > K) < tol for N ~ Poisson(lam)."""
+#: the largest mean asperity count per realisation the draws are sized for: the slot
+#: arrays hold about this many asperities per realisation and per count, so a larger
+#: mean would not fit in memory (and the host-side count loops would run for minutes)
+MAX_MEAN_COUNT = 1e5
+
+#: above this mean the Poisson quantiles come from SciPy's closed-form inverse survival
+#: function instead of the summation below (which is exact and fast up to here)
+_SUM_LIMIT = 1e4
+
+
+def _check_mean(lam):
     lam = float(lam)
+    if not math.isfinite(lam) or lam < 0:
+        raise ValueError(f"the mean asperity count must be a finite number >= 0; got {lam!r} "
+                         "(check asperity_radius > 0 and coverage in [0, 1))")
+    if lam > MAX_MEAN_COUNT:
+        raise ValueError(f"the roughness gives {lam:.3g} asperities per realisation on average; the largest "
+                         f"supported is {MAX_MEAN_COUNT:.0e} (a larger asperity radius or a smaller coverage)")
+    return lam
+
+
+def poisson_cap(lam, tol=1e-9):
+    """Host-side: smallest K with P(N > K) < tol for N ~ Poisson(lam).
+
+    Raises:
+        ValueError: for a mean that is not finite, negative or above
+            :data:`MAX_MEAN_COUNT`.
+    """
+    lam = _check_mean(lam)
     if lam <= 0:
         return 0
+    if lam > _SUM_LIMIT:
+        from scipy.stats import poisson
+        return int(poisson.isf(tol, lam)) + 1
     k, cdf = 0, 0.0
     while True:
         cdf += math.exp(k * math.log(lam) - lam - math.lgamma(k + 1))
@@ -101,11 +130,20 @@ def poisson_cap(lam, tol=1e-9):
 
 def count_window(lam_min, lam_max=None, tol=1e-7):
     """Host-side: (k_lo, k_hi) holding all but ``tol`` of the Poisson mass for every
-    mean in [lam_min, lam_max] (use the range a fit can visit, so shapes stay static)."""
+    mean in [lam_min, lam_max] (use the range a fit can visit, so shapes stay static).
+
+    Raises:
+        ValueError: for a mean that is not finite, negative or above
+            :data:`MAX_MEAN_COUNT`.
+    """
     lam_max = lam_min if lam_max is None else lam_max
-    lo_mean = float(lam_min)
+    lo_mean = _check_mean(lam_min)
+    _check_mean(lam_max)
     k_lo = 0
-    if lo_mean > 0:
+    if lo_mean > _SUM_LIMIT:
+        from scipy.stats import poisson
+        k_lo = max(int(poisson.ppf(tol / 2, lo_mean)) - 1, 0)
+    elif lo_mean > 0:
         cdf = 0.0
         for k in range(0, int(lo_mean) + 1):
             pk = math.exp(k * math.log(lo_mean) - lo_mean - math.lgamma(k + 1))
@@ -257,18 +295,60 @@ def expected_over_roughness(f, p: DLVOParams, rough: Roughness, model: DLVOModel
     the thousands) expect seconds per evaluation on a CPU. Returns (expectation, poisson_mass_in_window); the mass missing from the
     window bounds the truncation error for |f| <= 1.
     """
-    n_k, m, K = draws.u.shape
-    ks = k_lo + jnp.arange(n_k)
     lam = mean_asperity_count(p, rough)
-    w = jnp.exp(_poisson_logpmf(ks.astype(lam.dtype), lam))
-    # jax.checkpoint: reverse mode re-computes each count's energies instead of storing
-    # them (memory O(M K points) instead of O(n_k M K points)).
-    @jax.checkpoint
-    def per_k(args):
-        d, k = args
+
+    def per_count(d, k):
         b = jax.vmap(lambda dd: rough_barrier(p, rough, model, dd, k, points)[0])(d)
         return jnp.mean(f(to_kT(b, p.temperature)))
 
-    vals = lax.map(per_k, (draws, ks))
-    return jnp.sum(w * vals), jnp.sum(w)
+    return poisson_expectation(per_count, lam, draws, k_lo)
+
+
+def poisson_expectation(per_count, lam, draws, k_lo, skip_below=None, log=False, checkpoint=True):
+    """The exact marginalisation over a Poisson asperity count shared by the barrier,
+    attachment and adhesion expectations: sum over k in [k_lo, k_lo + n_k) of
+    pmf(k; lam) per_count(draws_k, k), with ``draws_k`` the k-th leading slice of the
+    fixed draws (a pytree of arrays of leading size n_k; common random numbers).
+
+    Args:
+        per_count: ``(draws_k, k) -> value`` (a scalar or an array, e.g. one value per
+            friction velocity), the Monte Carlo mean over surface realisations with k
+            asperities.
+        lam: the Poisson mean (traced: the weights carry its gradient).
+        draws: the fixed standard random numbers, leading axis the count window.
+        k_lo: the first count of the window (an int, or a traced integer for a window
+            that moves with lam; it carries no gradient).
+        skip_below: counts whose weight is below this are not evaluated (a ``lax.cond``
+            inside the sequential ``lax.map``, so a window wide enough for every mean a
+            fit may visit costs only the counts that carry weight); None evaluates all.
+        log: ``per_count`` returns the log of a positive mean and the result is the log
+            of the expectation, by log-sum-exp (finite where the expectation underflows).
+        checkpoint: recompute each count in reverse mode instead of storing it.
+
+    Returns:
+        (expectation, Poisson mass inside the window): one minus the mass bounds the
+        truncation error for |value| <= 1 (skipped weights count as missing mass). With
+        ``log``: (log expectation, log of the mass).
+
+    Each count is recomputed in reverse mode (``jax.checkpoint``) instead of stored, so
+    memory stays that of one count.
+    """
+    n_k = jax.tree_util.tree_leaves(draws)[0].shape[0]
+    ks = k_lo + jnp.arange(n_k)
+    logw = _poisson_logpmf(ks.astype(jnp.result_type(lam, float)), lam)
+    compute = jax.checkpoint(per_count) if checkpoint else per_count
+    if log:
+        vals = lax.map(lambda a: compute(*a), (draws, ks))
+        return jax.nn.logsumexp(logw + vals), jax.nn.logsumexp(logw)
+    w = jnp.exp(logw)
+    if skip_below is None:
+        vals = lax.map(lambda a: compute(*a), (draws, ks))
+    else:
+        w = jnp.where(w >= skip_below, w, 0.0)
+        first = jax.tree_util.tree_map(lambda x: x[0], draws)
+        shape = jax.eval_shape(per_count, first, ks[0])
+        vals = lax.map(lambda a: lax.cond(a[2] > 0.0, compute, lambda d, k: jnp.zeros(shape.shape, shape.dtype),
+                                          a[0], a[1]), (draws, ks, w))
+    wb = w.reshape(w.shape + (1,) * (vals.ndim - 1))
+    return jnp.sum(wb * vals, axis=0), jnp.sum(w)
 

@@ -44,7 +44,7 @@ from .dem.engine import NeighborOverflowError, StabilityError, reallocate
 
 __all__ = ["ParticleSystem", "HostState", "ConstantStep", "CapController", "check_step_limits",
            "Injection", "Outlet", "StopWhen", "SaveSeries", "SaveAt", "SaveEvery", "SaveOnce",
-           "Solution", "SceneResult", "reallocate", "advance", "simulate", "park_lattice"]
+           "Solution", "SceneResult", "DepositResult", "reallocate", "advance", "simulate", "park_lattice"]
 
 
 # --------------------------------------------------------------------------- system
@@ -131,6 +131,7 @@ class ConstantStep:
         return True, 1.0, cstate
 
     def rejected(self, cstate):
+        """Blocks refused so far (always 0)."""
         return cstate[1]
 
 
@@ -180,6 +181,7 @@ class CapController:
         return True, scale, (scale, rejected, calm)
 
     def rejected(self, cstate):
+        """Blocks refused so far (rerun at half the step)."""
         return cstate[1]
 
 
@@ -220,6 +222,7 @@ class HostState:
         self.changed = False
 
     def write(self, state, reinit):
+        """The DEM state with these arrays written back, passed through ``reinit``."""
         return reinit(state._replace(position=jnp.asarray(self.position), velocity=jnp.asarray(self.velocity),
                                      active=jnp.asarray(self.active), fixed=jnp.asarray(self.fixed)))
 
@@ -339,9 +342,11 @@ class SaveSeries:
     name: str = "series"
 
     def start(self):
+        """An empty record (one list per field)."""
         return {k: [] for k in self.fields}
 
     def record(self, rec, state, info):
+        """Append every field's value after an accepted block."""
         for k, fn in self.fields.items():
             rec[k].append(fn(state, info))
 
@@ -356,10 +361,12 @@ class SaveAt:
     name: str = "snapshots"
 
     def start(self):
+        """An empty record; the save times are reset."""
         self._pending = sorted(float(x) for x in self.times)
         return {k: [] for k in self.fields}
 
     def record(self, rec, state, info):
+        """Record the fields if the next save time has been reached."""
         if self._pending and info["t"] >= self._pending[0]:
             self._pending.pop(0)
             for k, fn in self.fields.items():
@@ -377,10 +384,12 @@ class SaveEvery:
     name: str = "every"
 
     def start(self):
+        """An empty record; the first save is one interval in."""
         self._next = self.interval
         return {k: [] for k in self.fields}
 
     def record(self, rec, state, info):
+        """Record the fields if an interval has passed and ``when`` holds."""
         if info["t"] >= self._next and (self.when is None or self.when(state, info)):
             self._next = info["t"] + self.interval
             for k, fn in self.fields.items():
@@ -397,10 +406,12 @@ class SaveOnce:
     name: str = "once"
 
     def start(self):
+        """A record of None values until the condition first holds."""
         self._done = False
         return {k: None for k in self.fields}
 
     def record(self, rec, state, info):
+        """Record the fields the first time ``when`` holds."""
         if not self._done and self.when(state, info):
             self._done = True
             for k, fn in self.fields.items():
@@ -455,7 +466,8 @@ def simulate(system: ParticleSystem, state, nbrs, t_end, *, events=(), controlle
 
     Args:
         system: the :class:`ParticleSystem`.
-        state, nbrs: the initial DEM state and neighbour list.
+        state: the initial DEM state.
+        nbrs: its neighbour list.
         t_end: the end time (same unit as ``system.dt``).
         events: callables ``(host, t, horizon, rng) -> stop reason or None``.
         controller: :class:`ConstantStep` (default) or :class:`CapController`.
@@ -562,6 +574,8 @@ class SceneResult(dict):
     (subclasses set :meth:`_plot`)."""
 
     def to_json(self, keys=None, indent=None):
+        """The result (or only ``keys``) as a strict JSON string: arrays as lists,
+        non-finite numbers as null."""
         d = self if keys is None else {k: self[k] for k in keys if k in self}
         return json.dumps(_jsonable(dict(d)), indent=indent, allow_nan=False)
 
@@ -583,7 +597,74 @@ class SceneResult(dict):
         return write_h5(path, self.h5_tree())
 
     def plot(self, path, **kwargs):
+        """Draw the scene's figure into ``path`` (PNG, written atomically)."""
         return self._plot(path, **kwargs)
 
     def _plot(self, path, **kwargs):
         raise NotImplementedError(f"{type(self).__name__} has no plot")
+
+
+class DepositResult(SceneResult):
+    """The result of a particle scene that builds a deposit (pore clogging,
+    microchannel): series against the injected volume ``v_inj`` of ``n_attached`` and
+    ``k_over_k0``, the deposit's coordination and porosity, run statistics."""
+
+    def contract(self, result_file=None, plot=None):
+        """The JSON record of ``foulingjax run pore-clogging --json`` (and microchannel)."""
+        res = self
+        return {
+            "v_inj": np.asarray(res["v_inj"]).tolist(), "n_attached": np.asarray(res["n_attached"]).tolist(),
+            "k_over_k0": np.asarray(res["k_over_k0"]).tolist(),
+            "additional_resistance": np.asarray(res["additional_resistance"]).tolist(),
+            "coordination_histogram": np.asarray(res["coordination_histogram"]).tolist(),
+            "mean_coordination": res["mean_coordination"], "deposit_porosity": res["deposit_porosity"],
+            "v_inj_first_capture": res["v_inj_first_capture"], "stop_reason": res["stop_reason"],
+            **({"deposit_regions": res["deposit_regions"]} if "deposit_regions" in res else {}),
+            **{k: (np.asarray(res[k]).tolist() if k.startswith("coordination") and res[k] is not None else res[k])
+               for k in ("coordination_histogram_at_n", "mean_coordination_at_n", "v_inj_at_n") if k in res},
+            **{k: np.asarray(res[k]).tolist()
+               for k in ("deposit_v_inj", "deposit_porosity_series", "mean_coordination_series") if k in res},
+            "n_capped_steps": res.get("n_capped_steps", 0), "capped_fraction": res.get("capped_fraction"),
+            **{k: res[k] for k in ("dt_min", "rejected_blocks") if k in res},
+            **{k: (None if res[k] is None else np.asarray(res[k]).tolist())
+               for k in ("stokes_v_inj", "stokes_k_over_k0", "stokes_n_attached", "stokes_k_over_k0_at_n")
+               if k in res},
+            **({"force_scale_used": res["force_scale_used"]} if "force_scale_used" in res else {}),
+            "wall_time_s": res["wall_time_s"], "result_file": result_file, "plot": plot or None}
+
+    def summary(self, name="run", result_file=None, plot=None):
+        """The text report of the command line, as a list of lines."""
+        res = self
+        v = np.asarray(res["v_inj"])
+        lines = [f"{name}: {res.get('model', '')}",
+                 f"  stopped at V_inj = {v[-1]:.3g} ({res['stop_reason']}); attached {res['n_attached'][-1]}, "
+                 f"k/k0 = {res['k_over_k0'][-1]:.3g}, first capture at V_inj = {res['v_inj_first_capture']}",
+                 f"  coordination histogram (0..6): {np.asarray(res['coordination_histogram']).tolist()}, "
+                 f"mean {res['mean_coordination']:.3g}; deposit porosity {res['deposit_porosity']:.3g}"]
+        if "stokes_k_over_k0" in res:
+            lines.append("  deposit in Stokes flow (FCM resistance problem): k/k0 = "
+                         + ", ".join(f"{k:.3g} ({n} attached, V_inj {vv:.2g})" for vv, k, n in
+                                     zip(res["stokes_v_inj"], res["stokes_k_over_k0"], res["stokes_n_attached"])))
+        if result_file:
+            lines.append(f"  wrote {result_file}" + (f" and {plot}" if plot else "") + f" ({res['wall_time_s']:.1f} s)")
+        return lines
+
+    def warnings(self, cap_limit=0.01, pump_limit=1.01):
+        """Notes for stderr: the displacement cap shaped the dynamics (capped share above
+        ``cap_limit``), or k/k0 rose above ``pump_limit`` (a repulsive suspension held in
+        at the inlet plane pushes the fluid through its drag, so k/k0 carries that push
+        and is not a permeability of the deposit alone)."""
+        out = []
+        f = self.get("capped_fraction")
+        if f is not None and f > cap_limit:
+            out.append(f"warning: {100 * f:.0f} % of the free particle-steps hit the displacement cap (0.05 a per "
+                       "step): the dynamics is limited by the time step, not by the forces, and capture counts are "
+                       "not converged in dt (strong repulsion: the net forces on the suspended particles reach "
+                       "~10 U); rerun without --fixed-dt (the step then adapts) or with a smaller --dt until the "
+                       "share is below 1 % (at phi_0 = 10 %, 30 F_h: --dt 0.0025)")
+        k = np.asarray(self.get("k_over_k0", []), float)
+        if k.size and float(k.max()) > pump_limit:
+            out.append(f"note: k/k0 rose to {float(k.max()):.3g} > 1: the repulsive suspension, held in at the "
+                       "inlet plane, pushes the fluid through its drag (its osmotic pressure over the pore "
+                       "opening), and k/k0 includes that push (see the validation page: pore clogging)")
+        return out

@@ -14,7 +14,7 @@ os.environ.setdefault("JAX_COMPILATION_CACHE_DIR",
                       str(Path(__file__).resolve().parents[1] / ".pytest_cache" / "jax-compilation-cache"))
 # only compilations of a second or more are written: writing every small one (the
 # eager primitives, the short jits) cost more than it saved (tests/test_dlvo.py and
-# test_edl.py cold: 64-73 s with a 1 s floor against 71-83 s with none, this 2-core machine)
+# test_edl.py cold: 64-73 s with a 1 s floor against 71-83 s with none, on a 2-core CPU)
 os.environ.setdefault("JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS", "1")
 
 import jax  # noqa: E402

@@ -67,7 +67,7 @@ def test_calibration_bench_times_the_right_gradient(tmp_path):
 
 
 def test_bench_dem_contract_and_lammps_agreement():
-    """`foulingjax bench dem` records (JSON contract of CONTRACTS.md); where LAMMPS is
+    """`foulingjax bench dem` records (its JSON keys are a stable interface); where LAMMPS is
     installed, the same scene from the same initial state ends with the same kinetic
     energy in both codes (short run, before chaos separates them)."""
     import shutil

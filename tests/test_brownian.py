@@ -42,8 +42,8 @@ def test_boltzmann_height_distribution_needs_the_ito_drift():
     h0, hg, p = _boltzmann_samples(n, jax.random.PRNGKey(0))
     mean_ref = np.trapezoid(hg * p, hg)
     dt, steps = 2e-5, 12000
-    h_ito, kept, nref = B.bd_wall_run(h0, U, D0, R, T, dt, steps, jax.random.PRNGKey(1), n_keep=20)
-    h_no, kept_no, _ = B.bd_wall_run(h0, U, D0, R, T, dt, steps, jax.random.PRNGKey(1), ito_drift=False, n_keep=20)
+    h_ito, kept, nref = B.bd_wall_run(jax.random.PRNGKey(1), h0, U, D0, R, T, dt, steps, n_keep=20)
+    h_no, kept_no, _ = B.bd_wall_run(jax.random.PRNGKey(1), h0, U, D0, R, T, dt, steps, ito_drift=False, n_keep=20)
     assert int(nref) == 0
     s = np.asarray(kept).ravel()
     sd = np.std(s) / np.sqrt(n)  # samples within a run are correlated: use one snapshot's error
@@ -58,7 +58,7 @@ def test_boltzmann_height_distribution_needs_the_ito_drift():
 
 def test_step_too_large_is_refused():
     with pytest.raises(StabilityError, match="dt = .* exceeds"):
-        B.bd_wall_run(jnp.full((4,), 0.1e-6), U, D0, R, T, 5e-2, 10, jax.random.PRNGKey(0))
+        B.bd_wall_run(jax.random.PRNGKey(0), jnp.full((4,), 0.1e-6), U, D0, R, T, 5e-2, 10)
 
 
 def _dlvo_case(zeta):
@@ -75,7 +75,7 @@ def _dlvo_case(zeta):
 
 
 def test_bd_through_the_dlvo_field_matches_the_exact_splitting_probability():
-    # reference model of issue 3 item 5: Brownian dynamics through the resolved DLVO force
+    # reference model of Brownian dynamics through the resolved DLVO force
     # field; its deposition probability agrees with the exact 1-D splitting probability
     r = 0.5e-6
     d0 = KT / (6 * np.pi * 1e-3 * r)
@@ -84,7 +84,7 @@ def test_bd_through_the_dlvo_field_matches_the_exact_splitting_probability():
     h0, h_out = 8e-9, 20e-9
     exact = B.splitting_probability_exact(U, lambda h: d0 * B.brenner_normal(h, r), h0, h_in, h_out, KT)
     n = 4000
-    dep, esc, und = B.bd_splitting(jnp.full((n,), h0), U, d0, r, T, 2e-6, 25000, jax.random.PRNGKey(0), h_in, h_out)
+    dep, esc, und = B.bd_splitting(jax.random.PRNGKey(0), jnp.full((n,), h0), U, d0, r, T, 2e-6, 25000, h_in, h_out)
     assert und < 0.01
     assert abs(dep - exact) < 4 * np.sqrt(exact * (1 - exact) / n) + 0.01 * exact
 

@@ -1,8 +1,8 @@
-"""Seed 001 sec. 3.2 and 4.4 on the pore scene at phi_0 = 10 %: strong repulsion (60 F_h)
+"""Agbangla et al. (2014) sec. 3.2 and 4.4 on the pore scene at phi_0 = 10 %: strong repulsion (60 F_h)
 stalls capture (the slow test, to V_inj = 1.5; the adhesive checks are in
 test_pore_clogging.py); the step controller keeps a repulsive run force-resolved and
 the inlet holds the suspension (the default run, to V_inj = 0.4).
-Not asserted, because the model does not give it (closing note of issue 5, the scene's
+Not asserted, because the model does not give it (the scene's
 module docstring): a delayed *first* capture under repulsion, and denser deposits at
 30 F_h -- those appeared only in runs whose steps were limited by the displacement cap
 (dt = 0.01: 80-122 attached by V_inj = 2 over three seeds; 16 at the force-resolved
@@ -66,28 +66,16 @@ def test_a_fixed_step_is_step_limited_under_repulsion_and_the_command_says_so():
 
 
 def _warning(res):
-    import contextlib
-    import io
+    from foulingjax.simulation import DepositResult
 
-    from foulingjax.cli import _warn_capped
-
-    err = io.StringIO()
-    with contextlib.redirect_stderr(err):
-        _warn_capped(res)
-    return err.getvalue()
+    return "\n".join(DepositResult(res).warnings())
 
 
 def test_the_command_notes_a_k_over_k0_above_one():
-    import contextlib
-    import io
-
-    from foulingjax.cli import _note_pumping
+    from foulingjax.simulation import DepositResult
 
     def note(k):
-        err = io.StringIO()
-        with contextlib.redirect_stderr(err):
-            _note_pumping({"k_over_k0": np.asarray(k)})
-        return err.getvalue()
+        return "\n".join(DepositResult({"k_over_k0": np.asarray(k)}).warnings())
 
     # a deposit only lowers the conductance; a held repulsive suspension can raise it
     assert note([1.0, 0.9, 0.5]) == "" and note([1.0, 1.005]) == ""
@@ -103,7 +91,7 @@ def test_strong_repulsion_suppresses_capture_force_resolved():
     s = PoreScene(volume_fraction=0.1, f_pp=60.0, f_pw=60.0, v_inj_max=1.5, snapshots=0, n_max=300)
     res = run_pore_clogging(s)
     assert res["capped_fraction"] < s.cap_tolerance and res["dt_min"] <= s.dt / 8
-    # seed 001 sec 3.2 / 4.4: at 60 F_h the flow can hardly push particles over the
+    # Agbangla et al. (2014) sec 3.2 / 4.4: at 60 F_h the flow can hardly push particles over the
     # barriers: fewer than a tenth of the injected particles are captured (an adhesive
     # 10 % suspension captures ~105 of the ~245 injected by V_inj = 2), capture has
     # stalled after the first contacts, and the suspension is pushed through the pore

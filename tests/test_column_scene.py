@@ -65,4 +65,4 @@ def test_scene_file_and_option_override(tmp_path, capsys):
     assert d["eta0"][0] == pytest.approx(_te_eta0(1.1e-6, 5.1e-4, 0.36, 2.0 / 86400, 7.17e-21, 1055.0), rel=1e-6)
     (tmp_path / "bad.toml").write_text("colour = 3\n")
     assert main(["run", "column", "--scene", str(tmp_path / "bad.toml")]) == 2
-    assert "unknown fields ['colour']" in capsys.readouterr().err
+    assert "unknown key(s) colour" in capsys.readouterr().err

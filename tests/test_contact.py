@@ -93,7 +93,7 @@ def test_jkr_force_is_dU_ddelta_and_tends_to_hertz():
 
 def test_dmt_and_tabor():
     np.testing.assert_allclose(-K.dmt_force(0.0, GAMMA, RJ, EJ), K.dmt_pull_off_force(GAMMA, RJ), rtol=1e-15)
-    # DMT / JKR pull-off ratio 4/3 (seed 000)
+    # DMT / JKR pull-off ratio 4/3 (Henry's perspective)
     np.testing.assert_allclose(K.dmt_pull_off_force(GAMMA, RJ) / K.jkr_pull_off_force(GAMMA, RJ), 4 / 3, rtol=1e-15)
     mu = K.tabor_parameter(RJ, 2 * GAMMA, EJ)
     np.testing.assert_allclose(K.tabor_parameter(8 * RJ, 2 * GAMMA, EJ) / mu, 2.0, rtol=1e-12)
@@ -103,13 +103,23 @@ def test_dmt_and_tabor():
 
 
 def test_tangential_spring_stick_and_slide():
+    # the Coulomb-limited spring of the DEM contacts (Cundall & Strack 1979), on
+    # component tuples as the engine calls it
+    from foulingjax.dem.contacts import tangential_spring3
+
+    def vec(x):
+        return tuple(jnp.asarray(float(c)) for c in x)
+
+    def arr(t):
+        return np.array([float(c) for c in t])
+
     k, a, mu, fn = 100.0, 0.0, 0.5, 1.0
-    xi = jnp.zeros(3)
-    v = jnp.array([1e-3, 0.0, 0.0])
-    xi1, f1 = K.tangential_spring(xi, v, 1.0, k, a, mu, fn)  # |k xi| = 0.1 < 0.5: stick
-    np.testing.assert_allclose(f1, -k * xi1, rtol=1e-14)
-    xi2, f2 = K.tangential_spring(xi1, jnp.array([0.0, 1e-2, 0.0]), 1.0, k, a, mu, fn)  # slide
-    np.testing.assert_allclose(jnp.linalg.norm(f2), mu * fn, rtol=1e-12)
-    np.testing.assert_allclose(-k * xi2, f2, rtol=1e-12)  # spring consistent with the limited force
+    xi1, f1 = tangential_spring3(vec([0, 0, 0]), vec([1e-3, 0, 0]), 1.0, k, a, mu, fn)  # |k xi| = 0.1: stick
+    np.testing.assert_allclose(arr(f1), -k * arr(xi1), rtol=1e-14)
+    xi2, f2 = tangential_spring3(xi1, vec([0, 1e-2, 0]), 1.0, k, a, mu, fn)  # |k xi| = 1.005 > 0.5: slide
+    np.testing.assert_allclose(np.linalg.norm(arr(f2)), mu * fn, rtol=1e-12)
+    np.testing.assert_allclose(-k * arr(xi2), arr(f2), rtol=1e-12)  # spring consistent with the limited force
     # force opposes the accumulated displacement direction
-    assert float(jnp.dot(f2, xi1 + jnp.array([0.0, 1e-2, 0.0]))) < 0
+    assert float(np.dot(arr(f2), arr(xi1) + np.array([0.0, 1e-2, 0.0]))) < 0
+
+

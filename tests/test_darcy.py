@@ -1,4 +1,4 @@
-"""Mesh-scale Darcy fluid (issue 5 item 6-7): exact series/parallel limits, the seed 002
+"""Mesh-scale Darcy fluid: exact series/parallel limits, the Barros (MSc thesis)
 sphere pack against Kozeny-Carman, CIC deposition, gradients through the CG solve."""
 
 import jax
@@ -30,11 +30,11 @@ def test_layers_in_series_and_in_parallel():
     assert k_par == pytest.approx(float(jnp.mean(kp)), rel=1e-8)  # arithmetic mean
 
 
-def test_seed002_pack_reproduces_kozeny_carman_at_grain_resolution():
-    cs, L = darcy.fcc_pack_seed002()
+def test_barros_pack_reproduces_kozeny_carman_at_grain_resolution():
+    cs, L = darcy.fcc_pack_barros()
     d = 0.01
     eps_exact = 1 - 27 * np.pi / 6 * d**3 / np.prod(L)
-    assert eps_exact == pytest.approx(0.539, abs=1e-3)  # seed 002 sec 4.1
+    assert eps_exact == pytest.approx(0.539, abs=1e-3)  # Barros (MSc thesis) sec 4.1
     g = darcy.DarcyGrid((3, 3, 3), L)
     phi = darcy.sphere_solid_fraction(cs, d / 2, g, sub=16)
     kc = darcy.kozeny_carman(eps_exact, d)
@@ -43,7 +43,7 @@ def test_seed002_pack_reproduces_kozeny_carman_at_grain_resolution():
     # one cell per grain: the Darcy solve returns Kozeny-Carman of the pack's porosity,
     # up to the cell-porosity sampling error and the k_open series term (0.1 %)
     assert k / kc == pytest.approx(1.0, abs=0.03)
-    # the seed's pore-resolved CFD value (sec 5.1.2) is ~3.6x below Kozeny-Carman
+    # the paper's pore-resolved CFD value (sec 5.1.2) is ~3.6x below Kozeny-Carman
     assert 1.12e-7 / kc == pytest.approx(0.274, abs=0.005)
 
 

@@ -12,9 +12,13 @@ from foulingjax.cli import build_parser, main
 from foulingjax.declare import Interval, param
 from foulingjax.scenes.microchannel import MicrochannelScene
 from foulingjax.scenes.pore_clogging import PoreScene
+from foulingjax.scenes.column import ColumnScene
+from foulingjax.scenes.deposition import DepositionScene
+from foulingjax.scenes.resuspension import ResuspensionScene
 from foulingjax.scenes.throat import ThroatScene
 
-SCENES = {"microchannel": MicrochannelScene, "pore-clogging": PoreScene, "throat": ThroatScene}
+SCENES = {"microchannel": MicrochannelScene, "pore-clogging": PoreScene, "throat": ThroatScene,
+          "column": ColumnScene, "deposition": DepositionScene, "resuspension": ResuspensionScene}
 
 
 def test_interval_bounds_are_open_or_closed_as_written():
@@ -58,6 +62,8 @@ def test_every_declared_field_is_an_option_with_its_unit(scene):
     text = re.sub(r"\s+", " ", _help_of(scene))
     text = text[text.index("options:"):]
     for name, typ, default, meta in declare.fields_of(SCENES[scene]):
+        if meta["cli"] is False:
+            continue
         opt = "--" + name.replace("_", "-")
         assert opt in text, opt
         if meta["unit"]:
@@ -81,13 +87,13 @@ def _bad_value(typ, meta):
 def test_every_declared_field_is_validated_on_the_command_line(scene, capsys, tmp_path):
     for name, typ, default, meta in declare.fields_of(SCENES[scene]):
         bad = _bad_value(typ, meta)
-        if bad is None:
+        if bad is None or meta["cli"] is False:
             continue
         opt = "--" + name.replace("_", "-")
         rc = main(["run", scene, opt, bad, "--out", str(tmp_path / "x.h5"), "--plot", ""])
         err = capsys.readouterr().err
         assert rc == 2, (opt, err)
-        assert name in err and (bad in err), (opt, err)
+        assert f"{opt} must be" in err and (bad in err), (opt, err)
         assert not (tmp_path / "x.h5").exists()
 
 
@@ -95,7 +101,7 @@ def test_scene_files_use_the_same_declaration(tmp_path, capsys):
     f = tmp_path / "scene.toml"
     f.write_text("case = 12\n")
     assert main(["run", "throat", "--scene", str(f)]) == 2
-    assert "case must be an integer in [1, 10]; got 12" in capsys.readouterr().err
+    assert "--case must be an integer in [1, 10]; got 12" in capsys.readouterr().err
     f.write_text("cases = 2\n")
     assert main(["run", "throat", "--scene", str(f)]) == 2
     assert "unknown key(s) cases" in capsys.readouterr().err

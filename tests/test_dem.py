@@ -1,4 +1,4 @@
-"""DEM engine (issue 5): restitution, energy conservation, JKR pull-off, sliding-to-rolling
+"""DEM engine: restitution, energy conservation, JKR pull-off, sliding-to-rolling
 with friction and rotation, neighbour-list overflow without lost pairs, time-step limits."""
 
 import jax
@@ -142,9 +142,9 @@ def test_jkr_pull_off_and_hysteresis():
     assert np.all(forces[:400][app < 0] == 0.0) and np.all(states[:400][app >= 0])
     ret = slice(400, None)
     # under displacement control the tensile force passes through the pull-off value
-    # -F_C = -3 pi gamma R (seed 004 eq 7) ...
+    # -F_C = -3 pi gamma R (the JKR microchannel study eq 7) ...
     assert forces[ret].min() == pytest.approx(-fc, rel=1e-4)
-    # ... and the contact holds to delta = -delta_C (seed 004 eq 9), then breaks
+    # ... and the contact holds to delta = -delta_C (the JKR microchannel study eq 9), then breaks
     broken = path[ret][~states[ret]]
     assert broken.max() == pytest.approx(-dc, abs=2 * (5 * dc / 40000))
     # at the break the force is the displacement-controlled value -(5/9) F_C
@@ -188,7 +188,7 @@ def test_neighbor_overflow_is_reallocated_and_no_pair_is_lost():
         st.position, st.velocity, st.omega, st, 1e-4)[0])
     full = jnp.tile(jnp.arange(n)[None, :], (n, 1))
     full = jnp.where(full == jnp.arange(n)[:, None], n, full)
-    st_full = dem.init_state(st.position, type("NB", (), {"idx": full})(), 0)
+    st_full = dem.init_state(st.position, full, 0)
     f_full = np.asarray(dem.make_force_fn(ff, tuple(box), parts)(
         st.position, st.velocity, st.omega, st_full, 1e-4)[0])
     np.testing.assert_allclose(f_list, f_full, rtol=1e-10, atol=1e-12)
@@ -258,19 +258,19 @@ def test_seed_geometries():
         s, _ = dem.wall_distances(walls, jnp.asarray([x]))
         return float(jnp.min(s))
 
-    w, info = geometry.throat_seed003()
+    w, info = geometry.throat_geometry()
     x0, x1 = info["throat"]
-    # seed 003 table 2: throat 10 um wide, channel 40 um high
+    # Amir Hosseini & Tahmasebi (2023) table 2: throat 10 um wide, channel 40 um high
     assert dmin(w, [0.5 * (x0 + x1), 50e-6, 20e-6]) == pytest.approx(5e-6, rel=1e-9)
     assert dmin(w, [100e-6, 50e-6, 20e-6]) == pytest.approx(20e-6, rel=1e-9)
     assert info["lengths"][0] == pytest.approx(650e-6)
-    w, info = geometry.pore_seed001()
+    w, info = geometry.pore_agbangla2014()
     assert dmin(w, [24.0, 12.48, 5.0]) == pytest.approx(4.0, rel=1e-9)  # pore/particle = 4
     assert dmin(w, [24.0, 0.5, 5.0]) < 0                                 # inside an obstacle
-    w, info = geometry.fcc_pack_seed002()
-    assert info["porosity"] == pytest.approx(0.539, abs=1e-3)          # seed 002 sec 4.1
+    w, info = geometry.fcc_pack_barros()
+    assert info["porosity"] == pytest.approx(0.539, abs=1e-3)          # Barros (MSc thesis) sec 4.1
     assert dmin(w, list(info["centers"][4])) == pytest.approx(-0.005, rel=1e-9)
-    w, info = geometry.cylinder_seed004(center=(1e-3, 1e-3))
+    w, info = geometry.cylinder_microchannel(center=(1e-3, 1e-3))
     assert dmin(w, [1e-4, 1e-3, 1e-3]) == pytest.approx(125e-6, rel=1e-9)
 
 
@@ -291,7 +291,7 @@ def test_dlvo_pair_forces_in_the_engine_match_the_kernels():
     ff = dem.ForceField(contact=dem.ContactLaw("hooke", stiffness=1.0), pair_force=pf, range=200e-9)
     pos = jnp.array([[5e-5, 5e-5, 5e-5], [5e-5 + r1 + r2 + gap, 5e-5, 5e-5]])
     idx = jnp.array([[1], [0]])
-    st = dem.init_state(pos, type("NB", (), {"idx": idx})(), 0)
+    st = dem.init_state(pos, idx, 0)
     f = np.asarray(dem.make_force_fn(ff, box, parts)(pos, jnp.zeros_like(pos), jnp.zeros_like(pos), st, 1e-9)[0])
     q = p._replace(radius=r1, radius2=r2)
     eps = 1e-11
@@ -322,7 +322,7 @@ def test_stokes_settling_reaches_terminal_and_hindered_velocity(eps, n_rz):
     dt = tau / 20
     pos = jnp.array([[0.5, 0.5, 0.5]])
     idx = jnp.zeros((1, 0), jnp.int32)
-    st = dem.init_state(pos, type("NB", (), {"idx": idx})(), 0)
+    st = dem.init_state(pos, idx, 0)
     init, step = dem.velocity_verlet(ff, box, shift, parts, dt)
     st = init(st)
     st = jax.jit(lambda s: jax.lax.fori_loop(0, 400, lambda i, c: step(c), s))(st)
@@ -568,7 +568,7 @@ def test_barrier_plane_holds_particles_by_contact_only():
     pos = jnp.array([[9.0, 25.0, 25.0]])
 
     def run(ff):
-        st = dem.init_state(pos, type("NB", (), {"idx": idx})(), len(ff.walls), fluid=jnp.zeros((1, 3)))
+        st = dem.init_state(pos, idx, len(ff.walls), fluid=jnp.zeros((1, 3)))
         _, step = dem.overdamped(ff, box, shift, parts, 1e-3, max_step=0.05, stick_gap=0.02)
         return jax.jit(lambda s: jax.lax.fori_loop(0, 20000, lambda i, c: step(c), s))(st)
 

@@ -28,7 +28,7 @@ def test_flux_weighted_maxwell_exceedance_is_boltzmann():
 
 
 def test_tufenkji_elimelech_against_favourable_columns():
-    # shared/data README: the correlation with alpha = 1 is within ~0.6-1.8 of the
+    # the data header: the correlation with alpha = 1 is within ~0.6-1.8 of the
     # favourable Li et al. columns. Plateaus extracted here from the breakthrough curves.
     ds = load_dataset(DATA / "johnson_columns_li.csv")
     ratios = []
@@ -104,7 +104,7 @@ def test_rough_alpha_gradients_and_window_continuity():
 
 @pytest.mark.parametrize("criterion", ["boltzmann", "maxwell"])
 def test_zero_one_event_agrees_with_expected_probability(criterion):
-    """issue 3 item 4: the 0/1 energy-balance event of plain simulation and the
+    """the 0/1 energy-balance event of plain simulation and the
     differentiable expected probability agree in expectation, for fixed barriers and over
     rough-surface realisations (each particle meets its own realisation)."""
     n = 400_000

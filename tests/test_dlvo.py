@@ -127,7 +127,7 @@ def test_secondary_minimum_published_values():
         b = find_barrier(p, model)
         assert bool(b.has_secondary_min)
         np.testing.assert_allclose(-float(b.secondary_min) / float(p.kT), published, rtol=5e-3)
-    # seed 000's extra Gregory term is not negligible for a 0.1 um particle at h ~ 50 nm
+    # Henry's extra Gregory term is not negligible for a 0.1 um particle at h ~ 50 nm
     p = DLVOParams(radius=0.05e-6, hamaker=7.17e-21, zeta_particle=-0.050, zeta_surface=-0.051,
                    ionic_strength=20.0, temperature=293.2, permittivity=80.0)
     seed = -float(find_barrier(p, DLVOModel(vdw="gregory", edl="lsa")).secondary_min) / float(p.kT)

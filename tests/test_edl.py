@@ -121,17 +121,17 @@ def test_hhf_signs():
     assert E.edl_hhf_sphere_plate(h, R, -0.03, 0.03, KAPPA) < 0           # opposite charges attract
 
 
-def test_seed001_force_forms_are_twice_hhf():
+def test_agbangla_force_forms_are_twice_hhf():
     h = jnp.geomspace(0.5e-9, 30e-9, 12)
     psi = -0.025
     d_ss = jax.vmap(jax.grad(E.edl_hhf_sphere_sphere), (0,) + (None,) * 5)(h, R, R, psi, psi, KAPPA)
-    np.testing.assert_allclose(E.edl_force_seed001_sphere_sphere(h, R, psi, KAPPA), -2 * d_ss, rtol=1e-10)
+    np.testing.assert_allclose(E.edl_force_agbangla_sphere_sphere(h, R, psi, KAPPA), -2 * d_ss, rtol=1e-10)
     d_sp = jax.vmap(jax.grad(E.edl_hhf_sphere_plate), (0,) + (None,) * 4)(h, R, psi, psi, KAPPA)
-    np.testing.assert_allclose(E.edl_force_seed001_sphere_plate(h, R, psi, KAPPA), -2 * d_sp, rtol=1e-10)
+    np.testing.assert_allclose(E.edl_force_agbangla_sphere_plate(h, R, psi, KAPPA), -2 * d_sp, rtol=1e-10)
     # as printed: e^{-kz}(1-e^{-kz})/(1-e^{-2kz})
     x = KAPPA * h
     printed = 4 * np.pi * EPS * psi**2 * KAPPA * R * np.exp(-x) * (1 - np.exp(-x)) / (1 - np.exp(-2 * x))
-    np.testing.assert_allclose(E.edl_force_seed001_sphere_sphere(h, R, psi, KAPPA), printed, rtol=1e-12)
+    np.testing.assert_allclose(E.edl_force_agbangla_sphere_sphere(h, R, psi, KAPPA), printed, rtol=1e-12)
 
 
 @pytest.mark.parametrize("fn", [

@@ -55,7 +55,7 @@ def test_fast_euler_maruyama_stationary_variance():
     zero = lambda y: jnp.zeros_like(y)  # noqa: E731
     u0 = jnp.zeros((n, 1))
     _, u = L.euler_maruyama_fast(jnp.zeros((n, 1)), u0, zero, r * tau, 60, p, seed=11)
-    _, u2 = L.euler_maruyama_scan(jnp.zeros((n, 1)), u0, zero, r * tau, 60, p, jax.random.PRNGKey(0))
+    _, u2 = L.euler_maruyama_scan(jax.random.PRNGKey(0), jnp.zeros((n, 1)), u0, zero, r * tau, 60, p)
     expect = 1 / (1 - r / 2)
     se = math.sqrt(2 / n) * expect
     assert float(jnp.mean(u**2)) / kt_m == pytest.approx(expect, abs=4 * se)

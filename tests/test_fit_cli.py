@@ -11,7 +11,7 @@ from foulingjax.io import read_h5, write_h5
 
 @pytest.mark.slow
 def test_synthetic_recovery_small():
-    # issue 4 item 7, small version: one random truth inside the reported 2-sigma
+    # small version of the synthetic recovery: one random truth inside the reported 2-sigma
     # intervals (the full 20-truth study is calibration/synthetic_recovery.py; a second
     # truth here cost a minute of the suite's 15)
     rng = np.random.default_rng(7)

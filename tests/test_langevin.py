@@ -27,7 +27,7 @@ def test_exact_integrator_equilibrium_and_msd_for_any_step(ratio):
     h = ratio * TAU
     steps = 20
     x0, u0 = _thermal(jax.random.PRNGKey(1))
-    x, u = jax.jit(lambda x0, u0, k: L.run_exact(x0, u0, lambda x: jnp.zeros_like(x), h, steps, P, k))(
+    x, u = jax.jit(lambda x0, u0, k: L.run_exact(k, x0, u0, lambda x: jnp.zeros_like(x), h, steps, P))(
         x0, u0, jax.random.PRNGKey(2))
     # velocity stays Maxwellian: <U^2> = kT/m for any h/tau (no discretisation error)
     v2 = float(jnp.mean(u**2))
@@ -43,7 +43,7 @@ def test_brownian_limit_and_mean_drift():
     h = 1e4 * TAU
     us = 2e-6
     x0, u0 = _thermal(jax.random.PRNGKey(3))
-    x, u = L.exact_step(x0, u0, us, h, pg, jax.random.PRNGKey(4))
+    x, u = L.exact_step(jax.random.PRNGKey(4), x0, u0, us, h, pg)
     tau = float(L.relaxation_time(pg))
     mean_ref = (us + pg.acceleration * tau) * h
     var_ref = 2 * float(L.diffusivity(pg)) * h
@@ -54,7 +54,7 @@ def test_brownian_limit_and_mean_drift():
 def test_deterministic_relaxation_is_exact():
     # zero temperature: U relaxes to U_s exactly as U_s + (U0 - U_s) e^{-t/tau}
     p0 = P._replace(temperature=1e-30)
-    x, u = L.exact_step(jnp.zeros((1, 1)), jnp.ones((1, 1)), 0.25, 0.7 * TAU, p0, jax.random.PRNGKey(0))
+    x, u = L.exact_step(jax.random.PRNGKey(0), jnp.zeros((1, 1)), jnp.ones((1, 1)), 0.25, 0.7 * TAU, p0)
     np.testing.assert_allclose(u, 0.25 + 0.75 * np.exp(-0.7), rtol=1e-10)
     np.testing.assert_allclose(x, 0.25 * 0.7 * TAU + 0.75 * TAU * (1 - np.exp(-0.7)), rtol=1e-10)
 
@@ -69,8 +69,7 @@ def test_euler_maruyama_weak_convergence_and_stability_limit():
     for r in (0.4, 0.2):
         h = r * TAU
         steps = int(round(6 * TAU / h))
-        f = jax.jit(jax.vmap(lambda x, u, k: L.euler_maruyama_diffrax(x, u, lambda y: jnp.zeros_like(y), h,
-                                                                      steps, P, k)))
+        f = jax.jit(jax.vmap(lambda x, u, k: L.euler_maruyama_diffrax(k, x, u, lambda y: jnp.zeros_like(y), h, steps, P)))
         _, u = f(x0, u0, keys)
         v2 = float(jnp.mean(u**2)) / KT_M
         expected = 1 / (1 - r / 2)
@@ -79,7 +78,7 @@ def test_euler_maruyama_weak_convergence_and_stability_limit():
     # first-order weak error: halving h roughly halves the bias (exact ratio 2.25 here)
     assert 1.5 < errs[0] / errs[1] < 3.2
     with pytest.raises(L.StabilityError, match="dt = .* exceeds .* 2 tau_p"):
-        L.euler_maruyama_diffrax(x0[0], u0[0], lambda y: jnp.zeros_like(y), 2.5 * TAU, 10, P, keys[0])
+        L.euler_maruyama_diffrax(keys[0], x0[0], u0[0], lambda y: jnp.zeros_like(y), 2.5 * TAU, 10, P)
 
 
 def test_variance_series_branch_is_continuous():
@@ -98,7 +97,7 @@ P = L.LangevinParams(radius=0.5e-6, particle_density=1050.0)
 tau = float(L.relaxation_time(P))
 n = 4096
 x0 = jnp.zeros((n, 3)); u0 = jnp.zeros((n, 3))
-run = jax.jit(lambda x, u: L.run_exact(x, u, lambda y: jnp.zeros_like(y), 0.5 * tau, 40, P, jax.random.PRNGKey(3)))
+run = jax.jit(lambda x, u: L.run_exact(jax.random.PRNGKey(3), x, u, lambda y: jnp.zeros_like(y), 0.5 * tau, 40, P))
 x1, _ = run(x0, u0)
 xs, us = L.shard_ensemble(x0, u0)
 x2, _ = run(xs, us)
@@ -131,10 +130,9 @@ def test_own_scan_euler_maruyama_has_the_same_statistics_as_diffrax():
     h = r * TAU
     steps = int(round(6 * TAU / h))
     x0, u0 = _thermal(jax.random.PRNGKey(8), n)
-    _, u = jax.jit(lambda x, u: L.euler_maruyama_scan(x, u, lambda y: jnp.zeros_like(y), h, steps, P,
-                                                     jax.random.PRNGKey(9)))(x0, u0)
+    _, u = jax.jit(lambda x, u: L.euler_maruyama_scan(jax.random.PRNGKey(9), x, u, lambda y: jnp.zeros_like(y), h, steps, P))(x0, u0)
     v2 = float(jnp.mean(u**2)) / KT_M
     expected = 1 / (1 - r / 2)
     assert abs(v2 - expected) < 5 * np.sqrt(2 / n) * expected
     with pytest.raises(L.StabilityError):
-        L.euler_maruyama_scan(x0, u0, lambda y: jnp.zeros_like(y), 3 * TAU, 5, P, jax.random.PRNGKey(0))
+        L.euler_maruyama_scan(jax.random.PRNGKey(0), x0, u0, lambda y: jnp.zeros_like(y), 3 * TAU, 5, P)

@@ -1,4 +1,4 @@
-"""Pore clogging (seed 001) and microchannel (seed 004) scenes: the seed's single-particle
+"""Pore clogging (Agbangla et al. (2014)) and microchannel (the JKR microchannel study) scenes: the paper's single-particle
 critical velocity, qualitative clogging trends, conservation of particles, CLI contract."""
 
 import json
@@ -23,7 +23,7 @@ def _f32():
 
 @pytest.mark.parametrize("fluid", ["darcy", "stokes"])
 def test_single_particle_stops_at_u1_and_passes_at_u15(fluid):
-    """Seed 001 sec 4.3: F_pw = 30 F_h stops a particle in front of the pore at U = 1
+    """Agbangla et al. (2014) sec 4.3: F_pw = 30 F_h stops a particle in front of the pore at U = 1
     (an equilibrium upstream of the pore entrance, from any release height) and lets it
     pass at U = 1.5 -- in either fluid, each with its fitted force scale F_h (the Stokes
     flow peaks on the pore axis, 1.5x its mean in a slit, where the Darcy flow is plug
@@ -131,16 +131,16 @@ def test_higher_volume_fraction_clogs_sooner_and_adhesive_deposits_are_dendritic
     # the 20 % deposit is also put in Stokes flow (FCM resistance problem) at the end and
     # when 100 were attached
     hi = run_pore_clogging(PoreScene(volume_fraction=0.2, stokes_grid=0.5, **base))
-    # seed 001 sec 3.1: at the same injected volume, phi_0 = 20 % has attached more and
+    # Agbangla et al. (2014) sec 3.1: at the same injected volume, phi_0 = 20 % has attached more and
     # lost more permeability than 5 %
     assert lo["v_inj_first_capture"] is not None
     assert hi["n_attached"][-1] > 2 * max(lo["n_attached"][-1], 1)
     assert hi["k_over_k0"][-1] < lo["k_over_k0"][-1] < 1.0
-    # purely adhesive deposits are dendritic (seed 001 sec 4.2: coordination mostly 2)
+    # purely adhesive deposits are dendritic (Agbangla et al. (2014) sec 4.2: coordination mostly 2)
     h = np.asarray(hi["coordination_histogram"])
     assert np.argmax(h) in (1, 2) and hi["mean_coordination"] < 2.5
     # particles are conserved and capture starts when they reach the pore: injection
-    # follows t_injec = (4/3 pi a^3) / (phi_0 S U) (seed 001); nothing can be captured
+    # follows t_injec = (4/3 pi a^3) / (phi_0 S U) (Agbangla et al. (2014)); nothing can be captured
     # before the first particles travel the L = 20.16 a from the inlet
     i = np.searchsorted(lo["v_inj"], 1.2)
     assert lo["n_injected"][i] == pytest.approx(lo["v_inj"][i] * 20.16 / lo["t_injec"], abs=3)
@@ -159,7 +159,7 @@ def test_higher_volume_fraction_clogs_sooner_and_adhesive_deposits_are_dendritic
         # the list sized at the start for a deposit holds it: no reallocation (each
         # would recompile the runner)
         assert r["neighbor_reallocations"] == 0
-    # the deposit at 100 attached particles (seed 001 figs 9-10) is recorded with its
+    # the deposit at 100 attached particles (Agbangla et al. (2014) figs 9-10) is recorded with its
     # coordination numbers
     hn = np.asarray(hi["coordination_histogram_at_n"])
     assert hn.sum() >= 100 and hi["v_inj_at_n"] <= 1.3
@@ -202,13 +202,13 @@ def test_cli_pore_clogging_json_contract(tmp_path, capsys):
     # bad input and an unstable step: the command's own error (in this process: the
     # same parser and checks as the console script above)
     assert main(["run", "pore-clogging", "--volume-fraction", "0.9"]) != 0
-    assert "volume_fraction" in capsys.readouterr().err
+    assert "--volume-fraction" in capsys.readouterr().err
     assert main(["run", "pore-clogging", "--dt", "0.1"]) != 0
     assert "dt = 0.1" in capsys.readouterr().err
 
 
 def test_microchannel_freeze_rule_and_json_contract(tmp_path):
-    """seed 004: particles that touch the channel wall are frozen there; JSON contract."""
+    """the JKR microchannel study: particles that touch the channel wall are frozen there; JSON contract."""
     out = subprocess.run([sys.executable, "-m", "foulingjax.cli", "run", "microchannel", "--v-inj-max", "0.06",
                           "--volume-fraction", "0.2", "--out", str(tmp_path / "m.h5"), "--plot", "", "--json"],
                          capture_output=True, text=True, timeout=600)
@@ -247,7 +247,7 @@ def test_stokes_coupled_run_only_loses_permeability_as_the_deposit_grows():
 
 
 def test_shifted_edl_cut_is_the_seed_force_less_its_value_at_the_cut():
-    """edl_shift: the seed 001 EDL force (eqs 11 and 13: 4 pi eps psi^2 kappa a / (1 +
+    """edl_shift: the Agbangla et al. (2014) EDL force (eqs 11 and 13: 4 pi eps psi^2 kappa a / (1 +
     e^{kappa h}) between spheres, twice that at a wall; eps psi^2 = F_pp F_h) less its
     value at the cut-off gap, so the force goes to zero continuously there; the van der
     Waals and non-overlap parts are unchanged. Computed here from the formula with the
@@ -276,9 +276,9 @@ def test_shifted_edl_cut_is_the_seed_force_less_its_value_at_the_cut():
     assert abs(float(w1(np.array([cut - 1e-4]), one[:1])[0])) < 2e-4 * edl_pp(0.0)
 
 
-def test_refitted_force_scale_puts_seed001_sec43_at_another_debye_length():
+def test_refitted_force_scale_puts_agbangla_sec43_at_another_debye_length():
     """With a Debye length of 2 a (cut at 6 a) F_h is refitted (force_scale = 0) so that
-    the seed's single particle with F_pw = 30 F_h again stops in front of the pore at
+    the paper's single particle with F_pw = 30 F_h again stops in front of the pore at
     U = 1 and passes at U = 1.5, which the 4 a law's scale (0.065) gets wrong at 2 a: the
     shorter-ranged force holds less and the particle passes at U = 1."""
     from foulingjax.scenes.pore_clogging import fitted_force_scale

@@ -63,7 +63,7 @@ def test_positions_uniform_over_the_disc():
 
 
 def test_nanoscale_roughness_lowers_the_barrier():
-    # Henry et al. 2011 / seed 000: asperities lower the barrier (non-zero deposition in
+    # Henry et al. 2011 / Henry's perspective: asperities lower the barrier (non-zero deposition in
     # repulsive conditions); the smooth barrier is above the median rough one.
     p = _p()
     b, _ = ro.sample_barriers(jax.random.PRNGKey(0), p, fj.Roughness(20e-9, 0.05), MODEL, 400)

@@ -13,7 +13,7 @@ def test_nonoverlap_force_is_minus_dU_dh_and_as_printed():
     du = jax.vmap(jax.grad(S.nonoverlap_energy), (0, None, None, None))(h, R, f0, rc)
     np.testing.assert_allclose(S.nonoverlap_force(h, R, f0, rc), -du, rtol=1e-9)
     z = h / R
-    printed = f0 * np.exp(-z / rc) / (1 - np.exp(-z / rc))  # seed 001 eq 14
+    printed = f0 * np.exp(-z / rc) / (1 - np.exp(-z / rc))  # Agbangla et al. (2014) eq 14
     np.testing.assert_allclose(S.nonoverlap_force(h, R, f0, rc), printed, rtol=1e-10)
     # diverges like F0 r_c / z at contact
     np.testing.assert_allclose(S.nonoverlap_force(1e-11, R, f0, rc) * (1e-11 / R) / rc, f0, rtol=2e-3)

@@ -1,5 +1,5 @@
 """Perfect-sink deposition by Brownian dynamics against the analytic transport limits
-(issue 3 item 8): Leveque in a parallel-plate chamber, Levich-Happel in a packed bed."""
+: Leveque in a parallel-plate chamber, Levich-Happel in a packed bed."""
 
 import math
 

@@ -1,4 +1,4 @@
-"""Fluid velocity seen in homogeneous turbulence (seed 000 Langevin model), exact
+"""Fluid velocity seen in homogeneous turbulence (Henry's perspective Langevin model), exact
 integrator: stationary variances, autocorrelation, Taylor dispersion, any step size."""
 
 import jax
@@ -18,7 +18,7 @@ def test_stationary_statistics_and_dispersion_for_any_step(h_over_t):
     # start from the stationary velocity state (draw it by a long burn-in of 40 T_L)
     y0 = jnp.zeros((n, 3, 1)).at[:, 1:, :].set(p.mean_velocity)
     burn = int(np.ceil(40 * p.lagrangian_time / h))
-    y = tu.run_turbulent(y0, p, h, burn, jax.random.PRNGKey(0))
+    y = tu.run_turbulent(jax.random.PRNGKey(0), y0, p, h, burn)
     y = y.at[:, 0, :].set(0.0)
     us, u = np.asarray(y[:, 2, 0]), np.asarray(y[:, 1, 0])
     se = np.sqrt(2.0 / n)  # relative standard error of a variance
@@ -28,7 +28,7 @@ def test_stationary_statistics_and_dispersion_for_any_step(h_over_t):
     # Taylor: after T >> T_L, tau_p the spread grows like 2 D T with D = sigma^2 T_L + kT tau_p / m
     T = 60 * p.lagrangian_time
     m = int(round(T / h))
-    y2 = tu.run_turbulent(y, p, h, m, jax.random.PRNGKey(1))
+    y2 = tu.run_turbulent(jax.random.PRNGKey(1), y, p, h, m)
     dx = np.asarray(y2[:, 0, 0]) - p.mean_velocity * m * h
     t = m * h
     TL, tp = p.lagrangian_time, p.tau_p
@@ -48,6 +48,6 @@ def test_fluid_velocity_seen_autocorrelation_is_exponential():
     h = 0.05
     n = 50_000
     y0 = jnp.zeros((n, 3, 1)).at[:, 2, 0].set(jax.random.normal(jax.random.PRNGKey(3), (n,)))
-    y1 = tu.run_turbulent(y0, p, h, 4, jax.random.PRNGKey(4))  # lag 0.2 = 2 T_L
+    y1 = tu.run_turbulent(jax.random.PRNGKey(4), y0, p, h, 4)  # lag 0.2 = 2 T_L
     r = np.corrcoef(np.asarray(y0[:, 2, 0]), np.asarray(y1[:, 2, 0]))[0, 1]
     assert r == pytest.approx(np.exp(-2.0), abs=4 / np.sqrt(n))

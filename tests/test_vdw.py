@@ -76,7 +76,7 @@ def test_seed_gregory_term():
     h = 5e-9
     lam = 100e-9
     textbook = -A * R / (6 * h) / (1 + 14 * h / lam)
-    np.testing.assert_allclose(V.vdw_gregory_sphere_plate(h, R, A, seed_term=False), textbook, rtol=1e-14)
+    np.testing.assert_allclose(V.vdw_gregory_sphere_plate(h, R, A, perspective_term=False), textbook, rtol=1e-14)
     seed = -A * R / (6 * h) / (1 + 14 * h / lam + 5 * np.pi * h**3 / (4.9 * lam * R**2))
     np.testing.assert_allclose(V.vdw_gregory_sphere_plate(h, R, A), seed, rtol=1e-14)
 
@@ -86,7 +86,7 @@ def test_gregory_czarnecki_switch_and_continuity():
     hs = lam / (2 * np.pi)
     g = V.vdw_gregory_sphere_plate(hs, R, A, lam)
     c = V.vdw_czarnecki_sphere_plate(hs, R, A, lam)
-    # the branches as written do not meet: Czarnecki ~12 % above Gregory (issue 2)
+    # the branches as written do not meet: Czarnecki ~12 % above Gregory
     assert 1.10 < c / g < 1.13
     eps = 1e-6 * hs
     raw_lo = V.vdw_gregory_czarnecki_sphere_plate(hs - eps, R, A, lam, matched=False)
@@ -122,14 +122,14 @@ def test_feke_schowalter_forces_are_minus_dU_dh():
     assert np.all(V.vdw_force_feke_schowalter_sphere_plate(h, R, A) < 0)  # attractive
 
 
-def test_seed003_force_form():
+def test_hosseini_tahmasebi_printed_force_form():
     h = jnp.array([1e-9, 10e-9])
     r1, r2 = 2e-6, 3e-6
     der = V.vdw_force_hamaker_derjaguin_sphere_sphere(h, r1, r2, A)
     dU = jax.vmap(jax.grad(lambda x: -A * r1 * r2 / (6 * x * (r1 + r2))))(h)
     np.testing.assert_allclose(der, -dU, rtol=1e-12)
-    # as printed, seed 003 eq 6 is the Derjaguin force divided by (r_i + r_j)
-    np.testing.assert_allclose(V.vdw_force_hamaker_seed003(h, r1, r2, A), der / (r1 + r2), rtol=1e-12)
+    # as printed, Amir Hosseini & Tahmasebi (2023) eq 6 is the Derjaguin force divided by (r_i + r_j)
+    np.testing.assert_allclose(V.vdw_force_hamaker_as_printed(h, r1, r2, A), der / (r1 + r2), rtol=1e-12)
 
 
 def test_below_contact_is_flat_and_finite():

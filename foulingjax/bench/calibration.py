@@ -1,5 +1,5 @@
 """``foulingjax bench calibration``: cost of the calibration loss, of its gradient, their
-ratio, and the wall time of the demo fit, measured in one process on this machine.
+ratio, and the wall time of the demo fit, measured in one process.
 
 The loss is the demo's (``foulingjax fit --demo``: the Li glass-bead columns from the
 packaged data): chi2 of log10 alpha at 6, 20 and 50 mM plus the Gaussian priors, six

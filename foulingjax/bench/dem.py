@@ -70,6 +70,27 @@ def _timed(fn, *a):
 
 
 def run_jax(n, steps, block=20, warm=100, backend="auto"):
+    """Time the benchmark scene (module docstring) on this package's DEM engine, float32.
+
+    Lengths in units of the particle diameter, masses of a unit-density sphere (LAMMPS
+    ``units lj``-like reduced units).
+
+    Args:
+        n: number of spheres.
+        steps: timed steps (rounded down to whole blocks, at least one block).
+        block: steps per block of the Verlet-skin runner.
+        warm: warm-up steps run (and compiled) before the timing.
+        backend: the pair kernel, "auto", "native" or "xla" (:mod:`foulingjax.dem.native`).
+
+    Returns:
+        A dict with ``particle_steps_per_s``, ``steps``, ``wall_s``,
+        ``compile_and_warmup_s``, the profile ``force_ms`` and ``rebuild_ms`` of one
+        force evaluation and one neighbour rebuild, ``neighbor_capacity``, ``dt``, ``box``
+        (side length), ``kinetic_energy_end``, ``backend`` and ``neighbor_builder``.
+
+    Raises:
+        RuntimeError: if the timed run overflowed the neighbour list or violated the skin.
+    """
     import jax
     import jax.numpy as jnp
 
@@ -121,6 +142,22 @@ def _lmp_exe():
 
 
 def run_lammps(n, steps, exe, warm=100):
+    """Time the same scene, from the same initial state, in LAMMPS (one MPI rank, one thread).
+
+    Args:
+        n: number of spheres.
+        steps: timed steps.
+        exe: path of the LAMMPS executable (``lmp``).
+        warm: warm-up steps run before the timed ``run``.
+
+    Returns:
+        A dict with ``lammps_particle_steps_per_s``, ``lammps_wall_s`` (LAMMPS's own loop
+        time of the timed run), ``lammps_procs`` and ``lammps_kinetic_energy_end``
+        (None when the thermo output could not be read).
+
+    Raises:
+        RuntimeError: if LAMMPS exits with an error.
+    """
     pos, vel, L = _initial(n)
     m, meff, c, dt = _params()
     gamma_n = c / meff

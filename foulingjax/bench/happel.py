@@ -12,7 +12,7 @@ solution, so that ratio (``ratio_bd_hydro_over_te``) is the like-for-like compar
 Its far-field step resolves the diffusion layer; each particle's step shrinks to a_p / 4
 near the grain (the adaptive step of :func:`happel_sink_bd`).
 
-Conditions are the Li columns' (shared/data/README.md): 510 um glass beads, porosity
+Conditions are the Li columns' (header of calibration/data/johnson_columns_li.csv): 510 um glass beads, porosity
 0.375, latex density 1055 kg/m^3, viscosity 9.8e-4 Pa s, T = 298.2 K, A = 7.17e-21 J for
 the correlation's N_vdW. The ratio BD / TE is reported, not forced to 1: the correlation
 includes hydrodynamic retardation (which lowers diffusion and interception) and van der
@@ -29,6 +29,29 @@ import numpy as np
 
 def run_happel_bench(n=20000, diameters_um=(0.1, 0.3, 1.0, 2.0), velocities_mday=(2.0, 4.0, 8.0), seed=0,
                      layer_step=0.15, window_check=True, hydrodynamics=False, hydro_layer_step=0.05):
+    """Run the Happel-cell benchmark (module docstring): Brownian-dynamics eta_0 against the
+    Tufenkji & Elimelech (2004) correlation, the Levich-Happel asymptote and the
+    favourable Li et al. (2004) columns.
+
+    Args:
+        n: particles per Brownian-dynamics run.
+        diameters_um: particle diameters, um.
+        velocities_mday: pore velocities, m/day.
+        seed: PRNG seed.
+        layer_step: step length sqrt(2 D dt) as a fraction of the diffusion-layer
+            thickness a_c (A_s Pe)^(-1/3).
+        window_check: also rerun d = 1 um at 4 m/day with a doubled injection window
+            (that condition must be in the grid).
+        hydrodynamics: also run every condition with hydrodynamic retardation and van der Waals attraction.
+        hydro_layer_step: far-field ``layer_step`` of the hydrodynamic runs.
+
+    Returns:
+        A dict with ``rows`` (one per diameter and velocity: BD and correlation
+        efficiencies, the Levich-Happel eta_D, their ratio, particles in flight, wall
+        time), the min/max ratios, ``window_check``, ``favourable_columns`` (measured
+        eta from the breakthrough plateau with alpha = 1 against BD and the correlation)
+        and ``wall_time_s``.
+    """
     import jax
 
     from ..calibrate import columns

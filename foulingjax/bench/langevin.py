@@ -1,7 +1,7 @@
 """``foulingjax bench langevin``: Langevin ensemble throughput, a work-precision chart and
 a stability map, all measured in one process.
 
-Throughput (the issue's contract): particle-steps per second of the Euler-Maruyama step
+Throughput (the benchmark's contract): particle-steps per second of the Euler-Maruyama step
 of the free Langevin equation in 3-D (x += U dt; U += -U/tau dt + K sqrt(dt) N(0,1)) in
 JAX, against a straightforward NumPy implementation of the same step in the same
 process and dtype, per ensemble size. The JAX fast path draws its normals from the
@@ -74,6 +74,24 @@ def _time(fn, repeat):
 
 
 def throughput(sizes, n_steps, repeat, seed, float32):
+    """Particle-steps per second of the free 3-D Langevin Euler-Maruyama step, JAX against NumPy.
+
+    The particle is a 1 um sphere of density 1050 kg/m^3 in water at 298.15 K (SI),
+    step h = tau_p / 2, started from the thermal velocity distribution.
+
+    Args:
+        sizes: ensemble sizes N.
+        n_steps: steps per run.
+        repeat: timed repetitions of each JAX run (the best is kept; one compile run first).
+        seed: seed of the initial velocities and of the fast generator.
+        float32: run in float32 (else float64), JAX and NumPy alike.
+
+    Returns:
+        A list of dicts, one per size: ``particle_steps_per_s`` (fast JAX path),
+        ``numpy_particle_steps_per_s``, ``ratio_vs_numpy``, the ``jax.random`` and exact-
+        integrator rates, the final <U^2> m/kT of JAX and NumPy against the Euler-Maruyama
+        value 1/(1 - r/2) at r = h/tau_p, and the Numba rate and ratio (None without Numba).
+    """
     import jax
     import jax.numpy as jnp
 
@@ -89,8 +107,8 @@ def throughput(sizes, n_steps, repeat, seed, float32):
     h = 0.5 * tau
     zero = lambda y: jnp.zeros_like(y)  # noqa: E731
     fast = jax.jit(lambda x, u: L.euler_maruyama_fast(x, u, zero, h, n_steps, p, seed))
-    tf = jax.jit(lambda x, u, k: L.euler_maruyama_scan(x, u, zero, h, n_steps, p, k))
-    ex = jax.jit(lambda x, u, k: L.run_exact(x, u, zero, h, n_steps, p, k))
+    tf = jax.jit(lambda x, u, k: L.euler_maruyama_scan(k, x, u, zero, h, n_steps, p))
+    ex = jax.jit(lambda x, u, k: L.run_exact(k, x, u, zero, h, n_steps, p))
     numba_run = _numba_em()
     out = []
     for n in sizes:
@@ -151,11 +169,11 @@ def work_precision(n=50_000, seed=0, steps_list=(2, 4, 8, 16, 32, 64)):
     for steps in steps_list:
         h = t_end / steps
         runs = {
-            "exact": lambda: L.run_exact(x0, u0, zero, h, steps, p, jax.random.PRNGKey(seed)),
+            "exact": lambda: L.run_exact(jax.random.PRNGKey(seed), x0, u0, zero, h, steps, p),
             "euler_maruyama_fast": lambda: L.euler_maruyama_fast(x0, u0, zero, h, steps, p, seed),
         }
         for s in L.DIFFRAX_SOLVERS:
-            f = jax.vmap(lambda x, u, k, s=s: L.solve_diffrax(x, u, zero, h, steps, p, k, s))
+            f = jax.vmap(lambda x, u, k, s=s: L.solve_diffrax(k, x, u, zero, h, steps, p, s))
             runs[f"diffrax_{s}"] = (lambda f=f: f(x0, u0, keys))
         for name, fn in runs.items():
             g = jax.jit(fn)
@@ -171,6 +189,18 @@ def work_precision(n=50_000, seed=0, steps_list=(2, 4, 8, 16, 32, 64)):
 
 
 def stability_map(n=4000, seed=0, ratios=(0.1, 0.5, 1.0, 1.9, 2.5, 10.0, 100.0)):
+    """Stationary <U^2> m/kT (exact value 1) after many steps, per step ratio dt/tau_p and solver.
+
+    Args:
+        n: particles per run (1-D).
+        seed: not used (the runs use fixed PRNG keys).
+        ratios: the step ratios dt / tau_p.
+
+    Returns:
+        A list of dicts, one per ratio: the exact integrator's <U^2> m/kT, the
+        Euler-Maruyama exact discrete value 1/(1 - r/2) (None for r >= 2, unstable) and,
+        per diffrax solver, its value (None when not finite) and whether it stayed bounded.
+    """
     import jax
     import jax.numpy as jnp
 
@@ -187,13 +217,13 @@ def stability_map(n=4000, seed=0, ratios=(0.1, 0.5, 1.0, 1.9, 2.5, 10.0, 100.0))
         steps = int(max(50, min(400, 20 / r)))
         u0 = jnp.sqrt(kt_m) * jax.random.normal(jax.random.PRNGKey(5), (n, 1))
         x0 = jnp.zeros((n, 1))
-        _, ue = jax.jit(lambda: L.run_exact(x0, u0, zero, h, steps, p, jax.random.PRNGKey(6)))()
+        _, ue = jax.jit(lambda: L.run_exact(jax.random.PRNGKey(6), x0, u0, zero, h, steps, p))()
         row = {"dt_over_tau": r, "exact_u2_over_kT_m": float(jnp.mean(ue**2)) / kt_m,
                "euler_maruyama_u2_over_kT_m": (1 / (1 - r / 2)) if r < 2 else None,
                "euler_maruyama_stable": r < 2}
         keys = jax.random.split(jax.random.PRNGKey(8), n)
         for s in L.DIFFRAX_SOLVERS:
-            f = jax.jit(jax.vmap(lambda x, u, k, s=s: L.solve_diffrax(x, u, zero, h, steps, p, k, s,
+            f = jax.jit(jax.vmap(lambda x, u, k, s=s: L.solve_diffrax(k, x, u, zero, h, steps, p, s,
                                                                        check=False)))
             _, us = f(x0, u0, keys)
             v = float(jnp.mean(us**2)) / kt_m
@@ -205,6 +235,13 @@ def stability_map(n=4000, seed=0, ratios=(0.1, 0.5, 1.0, 1.9, 2.5, 10.0, 100.0))
 
 
 def plot_work_precision(rows, floor, path):
+    """Plot the work-precision chart (relative MSD error vs wall time, log-log) to a PNG.
+
+    Args:
+        rows: the rows of :func:`work_precision` (``solver``, ``wall_s``, ``msd_rel_error``).
+        floor: the statistical floor of the relative error, drawn as a horizontal line.
+        path: output image path.
+    """
     import matplotlib
 
     matplotlib.use("Agg")
@@ -224,8 +261,8 @@ def plot_work_precision(rows, floor, path):
 
 
 def gradient_cost(n=10_000, n_steps=1000, chunk=50, seed=0):
-    """Cost of a gradient through a long Langevin rollout vs the forward run (DESIGN.md:
-    report memory and time). Observable: the mean streamwise displacement after
+    """Cost of a gradient through a long Langevin rollout vs the forward run (memory
+    and time). Observable: the mean streamwise displacement after
     n_steps exact steps in a linear shear flow u_x = G z (1 um sphere, dt = tau_p),
     differentiated with respect to the particle radius (it sets tau_p and the Brownian
     diffusivity). Three versions: forward only; reverse mode through the plain scan
@@ -255,7 +292,7 @@ def gradient_cost(n=10_000, n_steps=1000, chunk=50, seed=0):
 
             def one(carry, k):
                 x, u = carry
-                return L.exact_step(x, u, shear(x), h, p, k), None
+                return L.exact_step(k, x, u, shear(x), h, p), None
 
             def chunk_fn(carry, ks):
                 return lax.scan(one, carry, ks)[0], None
@@ -291,6 +328,28 @@ def run_langevin_bench(sizes=(100_000, 1_000_000), n_steps=100, repeat=2, seed=0
                        work_precision_n=50_000, plot=None, stability_n=4000, diffrax_n=1000,
                        wp_steps=(2, 4, 8, 16, 32, 64), ratios=(0.1, 0.5, 1.0, 1.9, 2.5, 10.0, 100.0),
                        gradient_n=10_000, gradient_steps=1000):
+    """Run the whole Langevin benchmark (module docstring) in one process.
+
+    Args:
+        sizes: ensemble sizes of the throughput runs.
+        n_steps: steps per throughput run (and per diffrax comparison run).
+        repeat: timed repetitions per throughput run.
+        seed: PRNG seed.
+        float32: throughput in float32 (else float64).
+        work_precision_n: particles of the work-precision runs (0: skip them).
+        plot: PNG path of the work-precision chart (None: no plot).
+        stability_n: particles of the stability map.
+        diffrax_n: particles of the diffrax-vs-scan Euler-Maruyama comparison.
+        wp_steps: step counts over t = 2 tau_p of the work-precision runs.
+        ratios: dt / tau_p values of the stability map.
+        gradient_n: particles of the gradient-cost run (0: skip it).
+        gradient_steps: steps of the gradient-cost run (a multiple of its chunk, 50).
+
+    Returns:
+        A dict with ``results`` (:func:`throughput`), the diffrax and hand-written
+        Euler-Maruyama rates, ``stability_map``, ``machine``, and where run ``gradient``,
+        ``work_precision`` (with its statistical floor) and ``work_precision_plot``.
+    """
     import jax
     import jax.numpy as jnp
 
@@ -305,8 +364,8 @@ def run_langevin_bench(sizes=(100_000, 1_000_000), n_steps=100, repeat=2, seed=0
     n = diffrax_n
     keys = jax.random.split(jax.random.PRNGKey(2), n)
     x0, u0 = jnp.zeros((n, 3)), jnp.zeros((n, 3))
-    em = jax.jit(jax.vmap(lambda x, u, k: L.euler_maruyama_diffrax(x, u, zero, h, n_steps, p, k)))
-    own = jax.jit(lambda x, u, k: L.euler_maruyama_scan(x, u, zero, h, n_steps, p, k))
+    em = jax.jit(jax.vmap(lambda x, u, k: L.euler_maruyama_diffrax(k, x, u, zero, h, n_steps, p)))
+    own = jax.jit(lambda x, u, k: L.euler_maruyama_scan(k, x, u, zero, h, n_steps, p))
     t_em = _time(lambda: em(x0, u0, keys), 1)
     t_own = _time(lambda: own(x0, u0, keys[0]), 1)
     out = {"results": results,

@@ -84,6 +84,26 @@ def numpy_rough_barriers(u, z, counts, case, points, z0, chunk=128, dtype=np.flo
 
 def run_roughness_bench(realizations=10_000, points=200, repeat=3, numpy_realizations=None,
                         seed=0):
+    """Time the rough-surface barrier estimator on the case :data:`BENCH_CASE`, JAX against NumPy.
+
+    Both sides use the same Poisson counts and asperity draws; the JAX side is compiled
+    first (``compile_s``) and the best of ``repeat`` runs is kept.
+
+    Args:
+        realizations: surface realisations of the JAX run.
+        points: separations per barrier scan.
+        repeat: timed repetitions of the JAX run (the NumPy run is repeated at most twice).
+        numpy_realizations: realisations of the NumPy run (None: as many as JAX; capped at
+            ``realizations``).
+        seed: PRNG seed of the counts and draws.
+
+    Returns:
+        A dict with ``evaluations_per_s`` and ``numpy_evaluations_per_s`` (realisations x
+        points per second), ``ratio_vs_numpy``, the wall and compile times,
+        ``barriers_per_s``, ``max_abs_diff_vs_numpy_kT`` (largest difference of the
+        barriers of the two sides, in kT), ``mean_barrier_kT``, the slot count, the mean
+        asperity count, the dtype and the machine.
+    """
     import jax
     import jax.numpy as jnp
 

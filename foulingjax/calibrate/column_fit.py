@@ -1,4 +1,4 @@
-"""Packed-bed column fits at the attachment level (issue 4).
+"""Packed-bed column fits at the attachment level.
 
 Observable for each column condition: the breakthrough plateau
 
@@ -39,13 +39,37 @@ from . import columns
 from .datasets import load_dataset, read_config
 from .parameters import ParameterSet, parameter_from_spec
 
-__all__ = ["ColumnProblem", "load_column_problem", "column_log10_c_c0"]
+__all__ = ["ColumnProblem", "load_column_problem"]
 
 LN10 = math.log(10.0)
 
 
 @dataclass
 class ColumnProblem:
+    """A column fit: data, parameters, model choices and numerics (built by :func:`load_column_problem`).
+
+    Attributes:
+        name: the fit's name.
+        conditions: the fitted column conditions, dicts with ``medium``, ``colloid_um``,
+            ``velocity_mday``, ``IS_mM`` (mM), the zeta potentials (mV), ``porosity``,
+            ``eta0`` and, with corrected transport, ``eta0_te`` and ``eta0_factor``.
+        data: observed log10 alpha per condition, from the log10 C/C0 plateaus.
+        sigma: uncertainty of log10 alpha, propagated from the assumed one of log10 C/C0.
+        uncertainty_note: how ``sigma`` was obtained.
+        pset: the parameters (values, bounds, priors, transforms).
+        model: the DLVO laws.
+        n_window: minimum number of asperity counts marginalised.
+        realizations: surface draws per count.
+        points: separations per barrier scan.
+        seed: PRNG seed of the master draws.
+        provenance: the header lines of the data file.
+        config_text: the TOML text the problem was built from.
+        predict_conditions: conditions to predict after the fit (completed like ``conditions``).
+        secondary_minimum: None or "maxwell" (module docstring).
+        transport_factors: (medium, velocity_mday) -> eta0 factor from the favourable
+            columns, or None for the Tufenkji & Elimelech (2004) correlation as it stands.
+    """
+
     name: str
     conditions: list          # dicts: medium, colloid_um, velocity_mday, IS_mM, zetas, eta0, ...
     data: np.ndarray          # log10 alpha from the log10 C/C0 plateaus
@@ -170,20 +194,45 @@ def column_log10_alpha(v, c, problem, draws, n_window=None, parts=False):
 
 
 def alpha_to_log10_c_c0(alpha, c):
+    """Breakthrough plateau log10 C/C0 = -(3/2)(1 - f) L alpha eta0 / (d_c ln 10) (module docstring).
+
+    Args:
+        alpha: attachment efficiency.
+        c: a completed condition (its ``porosity`` f and ``eta0``); L and d_c are the
+            column length and collector diameter of :mod:`foulingjax.calibrate.columns` (m).
+
+    Returns:
+        log10 C/C0 of the plateau.
+    """
     f = c["porosity"]
     return -1.5 * (1 - f) * columns.COLUMN_LENGTH * alpha * c["eta0"] / (columns.COLLECTOR_DIAMETER * LN10)
 
 
 def log10_c_c0_to_alpha(lg, c):
+    """The attachment efficiency of a breakthrough plateau, the inverse of :func:`alpha_to_log10_c_c0`.
+
+    Args:
+        lg: log10 C/C0 of the plateau.
+        c: a completed condition (its ``porosity`` and ``eta0``).
+
+    Returns:
+        alpha = -lg d_c ln 10 / ((3/2)(1 - f) L eta0).
+    """
     f = c["porosity"]
     return -lg * columns.COLLECTOR_DIAMETER * LN10 / (1.5 * (1 - f) * columns.COLUMN_LENGTH * c["eta0"])
 
 
-def column_log10_c_c0(v, c, problem, draws, n_window=None):
-    return alpha_to_log10_c_c0(10.0 ** column_log10_alpha(v, c, problem, draws, n_window), c)
-
-
 def smooth_log10_alpha(v, c, problem):
+    """log10 alpha of the smooth surface, log10 exp(-E_b/kT), at parameter values ``v``.
+
+    Args:
+        v: parameter values by name (``hamaker`` in J, the zeta scale factors, ...).
+        c: a completed condition.
+        problem: the column problem (its DLVO ``model``).
+
+    Returns:
+        -E_b / (kT ln 10), E_b the smooth-surface barrier of :func:`foulingjax.interactions.dlvo.find_barrier`.
+    """
     p = _params(c, v)
     b = find_barrier(p, problem.model)
     return -to_kT(b.barrier, p.temperature) / LN10
@@ -306,6 +355,17 @@ def apply_transport(c, factors):
 
 
 def make_residual_fn(problem: ColumnProblem, n_window=None):
+    """The weighted residuals of the fit as a function of the parameter values.
+
+    Args:
+        problem: the column problem.
+        n_window: asperity counts marginalised (None: ``problem.n_window``).
+
+    Returns:
+        residual_fn(v, draws) -> (model - data) / sigma in log10 alpha, one entry per
+        fitted condition; ``v`` the parameter values by name, ``draws`` the surface draws
+        (from :meth:`ColumnProblem.window`).
+    """
     conds = problem.conditions
     data = jnp.asarray(problem.data)
     sigma = jnp.asarray(problem.sigma)
@@ -400,11 +460,28 @@ def predict_records(problem, res_z, cov_z, conds):
 
 
 def result_tree(problem, res, unc, fitted, smooth, window, config_path):
+    """The results of a column fit as a nested dict for :func:`foulingjax.io.write_h5`.
+
+    Args:
+        problem: the column problem.
+        res: the fit result (:class:`~foulingjax.calibrate.optimize.FitResult`).
+        unc: its Gauss-Newton uncertainty (:class:`~foulingjax.calibrate.uncertainty.Uncertainty`).
+        fitted: fitted log10 alpha per condition.
+        smooth: smooth-surface log10 alpha per condition.
+        window: (n_window, draws) of the final fit.
+        config_path: the config file (stored resolved).
+
+    Returns:
+        A dict with the model level, parameters with their intervals, covariance and
+        correlation, fit statistics, the observed and fitted data (with the rough
+        primary-minimum and, where modelled, secondary-minimum parts), the predictions at
+        ``problem.predict_conditions`` and the provenance.
+    """
     preds = predict_records(problem, res.z, unc.cov_z, problem.predict_conditions)
     v = {k: jnp.asarray(x) for k, x in res.values.items()}
     parts = np.asarray([[float(x) for x in column_log10_alpha(v, c, problem, window[1], window[0], parts=True)]
                         for c in problem.conditions])
-    level = "attachment (energy balance, rough surface, seed 000"
+    level = "attachment (energy balance, rough surface, Henry's perspective"
     level += "; secondary-minimum retention, Maxwell model x f_ret)" if problem.secondary_minimum else ")"
     level += (" + Tufenkji-Elimelech transport corrected by the favourable columns" if problem.transport_factors
               else " + Tufenkji-Elimelech transport")
@@ -453,6 +530,15 @@ def result_tree(problem, res, unc, fitted, smooth, window, config_path):
 
 
 def fit_summary_json(tree, result_file):
+    """A JSON-serialisable summary of a result tree (parameters, fit statistics, data, predictions).
+
+    Args:
+        tree: the dict of :func:`result_tree`.
+        result_file: path of the results file, recorded in the summary.
+
+    Returns:
+        The summary dict.
+    """
     return {"parameters": {k: {kk: v[kk] for kk in ("value", "lower", "upper")} for k, v in tree["parameters"].items()},
             "reduced_chi2": tree["reduced_chi2"], "converged": bool(tree["converged"]),
             "n_evaluations": tree["n_evaluations"], "wall_time_s": tree["wall_time_s"],

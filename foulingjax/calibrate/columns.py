@@ -8,7 +8,7 @@ import numpy as np
 
 from .datasets import Dataset
 
-#: conditions stated by the data's source (shared/data/README.md)
+#: conditions stated by the data's source (Li et al. 2004, Environ. Sci. Technol.; header of johnson_columns_li.csv)
 COLUMN_LENGTH = 0.20
 COLLECTOR_DIAMETER = 2 * 2.55e-4
 POROSITY = {"glass": 0.375, "quartz": 0.36}

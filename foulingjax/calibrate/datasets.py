@@ -26,6 +26,17 @@ class DatasetError(ValueError):
 
 @dataclass
 class Dataset:
+    """A data set read by :func:`load_dataset`.
+
+    Attributes:
+        path: the file it was read from.
+        provenance: the ``#`` header lines (publication, conditions, how the numbers were obtained).
+        columns: column name -> array (float for numeric columns, str otherwise); with an
+            uncertainty, also ``sigma``.
+        uncertainty_note: how the uncertainty was obtained (stated by the source, or assumed by the caller).
+        extra: free-form metadata.
+    """
+
     path: str
     provenance: list[str]
     columns: dict[str, np.ndarray]

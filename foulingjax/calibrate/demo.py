@@ -1,6 +1,6 @@
 """``foulingjax fit --demo``: a synthetic column series generated from known roughness
 parameters plus noise, fitted for (R_asp, S_cov) in well under a minute, with the truth
-compared to the reported 2-sigma intervals (issue 4, synthetic recovery)."""
+compared to the reported 2-sigma intervals."""
 
 from __future__ import annotations
 
@@ -15,6 +15,25 @@ TRUTH = {"asperity_radius": 25e-9, "coverage": 0.03}
 
 def demo_problem(truth=None, seed=0, ionic_strengths=(10.0, 20.0, 35.0, 50.0), sigma=0.1,
                  realizations=2, n_window=8, points=100):
+    """A synthetic column fit: log10 alpha at known roughness plus Gaussian noise.
+
+    The conditions are 1.1 um latex in the glass-bead columns at 4 m/day, zeta potentials
+    -40 mV on both surfaces; the free parameters are the asperity radius (m) and the
+    coverage, the Hamaker constant (7.17e-21 J) and the zeta scale factors are fixed.
+
+    Args:
+        truth: the true roughness, {"asperity_radius": m, "coverage": fraction} (None: ``TRUTH``).
+        seed: seed of the surface draws (the noise uses seed + 1000).
+        ionic_strengths: ionic strengths of the synthetic conditions, mM.
+        sigma: standard deviation of the noise in log10 alpha (also the fit's sigma).
+        realizations: surface draws per asperity count.
+        n_window: minimum number of asperity counts marginalised.
+        points: separations per barrier scan.
+
+    Returns:
+        (problem, truth): the :class:`~foulingjax.calibrate.column_fit.ColumnProblem`
+        with the noisy data, and the true values.
+    """
     import jax.numpy as jnp
 
     truth = dict(TRUTH if truth is None else truth)

@@ -85,6 +85,26 @@ def _lbfgs_step(residual_fn, params):
 
 @dataclass
 class FitResult:
+    """Result of :func:`fit` (the best start).
+
+    Attributes:
+        values: fitted values of all parameters (fixed ones included), by name.
+        z: the unconstrained optimum of the free parameters.
+        chi2: chi2 at the optimum, priors included.
+        n_data: number of residuals of the residual function (priors not counted).
+        n_free: number of free parameters.
+        converged: whether the (projected) gradient met the tolerance.
+        message: the convergence report.
+        n_evaluations: loss evaluations over all starts (line-search steps included).
+        iterations: optimiser iterations over all starts.
+        wall_time_s: wall time of the fit, s.
+        method: "lbfgs" or "adam".
+        starts: one dict per start: ``start`` (its values, None for the declared start),
+            ``chi2``, ``converged``, ``message``.
+        at_bounds: free parameters pinned at a bound at the optimum ("name (lower|upper)").
+        pinned: the same parameters by name alone.
+    """
+
     values: dict
     z: np.ndarray
     chi2: float
@@ -104,6 +124,7 @@ class FitResult:
 
     @property
     def reduced_chi2(self):
+        """chi2 / (n_data - n_free), the degrees of freedom floored at 1."""
         dof = max(self.n_data - self.n_free, 1)
         return self.chi2 / dof
 
@@ -144,9 +165,23 @@ class Checkpoint:
         return f"{self.tag}start{start}"
 
     def load(self, start):
+        """The saved fields of a slot.
+
+        Args:
+            start: the start index (or a slot name such as ``"0done"``), prefixed with ``tag``.
+
+        Returns:
+            The dict saved for that slot, or None if there is none.
+        """
         return self.slots.get(self._key(start))
 
     def save(self, start, **fields):
+        """Store the fields of a slot and rewrite the whole file atomically.
+
+        Args:
+            start: the start index (or a slot name), prefixed with ``tag``.
+            **fields: arrays, numbers, strings or dicts of them (:func:`foulingjax.io.write_h5`).
+        """
         from ..io import write_h5
 
         self.slots[self._key(start)] = fields

@@ -29,6 +29,24 @@ TRANSFORMS = ("log", "logit", "bounded", "identity")
 
 @dataclass(frozen=True)
 class Parameter:
+    """One fitted (or fixed) parameter.
+
+    Attributes:
+        name: the parameter's name (as used by the model, e.g. ``asperity_radius``).
+        value: start value (or the value, when fixed), in ``unit``.
+        lower: lower bound, or None.
+        upper: upper bound, or None.
+        transform: map to the unconstrained space, one of ``TRANSFORMS`` (module docstring).
+        fixed: the parameter is held at ``value``, not fitted.
+        prior: Gaussian prior (mean, standard deviation) on the value, or None.
+        unit: the unit of the value, for reports (e.g. "m", "J").
+
+    Raises:
+        ValueError: on an unknown transform, missing bounds for "bounded", lower >= upper,
+            a non-positive value or lower bound for "log", a free start value not strictly
+            inside the bounds, or a malformed prior.
+    """
+
     name: str
     value: float
     lower: Optional[float] = None
@@ -65,9 +83,20 @@ class Parameter:
 
     @property
     def bounded(self):
+        """Whether both bounds are set."""
         return self.lower is not None and self.upper is not None
 
     def to_z(self, v):
+        """Map a value to the unconstrained space (inverse of :meth:`from_z`).
+
+        Args:
+            v: the value (a scalar or array, in ``unit``), strictly inside the bounds of
+                a sigmoid-mapped transform.
+
+        Returns:
+            z: v for "identity", log v for unbounded "log", logit of the normalised
+            position (in log v for bounded "log") otherwise.
+        """
         t = self.transform
         if t == "identity":
             return v
@@ -81,6 +110,14 @@ class Parameter:
         return jnp.log(s) - jnp.log1p(-s)
 
     def from_z(self, z):
+        """Map an unconstrained z to the value (module docstring).
+
+        Args:
+            z: the unconstrained coordinate.
+
+        Returns:
+            The value, inside the bounds for the sigmoid-mapped transforms.
+        """
         t = self.transform
         if t == "identity":
             return z
@@ -104,6 +141,16 @@ class Parameter:
 
 @dataclass
 class ParameterSet:
+    """An ordered set of :class:`Parameter` with unique names; the unconstrained vector z
+    holds the free ones in this order.
+
+    Attributes:
+        parameters: the parameters, fixed and free.
+
+    Raises:
+        ValueError: if two parameters share a name.
+    """
+
     parameters: list = field(default_factory=list)
 
     def __post_init__(self):
@@ -113,16 +160,27 @@ class ParameterSet:
 
     @property
     def free(self):
+        """The free (fitted) parameters, in order."""
         return [p for p in self.parameters if not p.fixed]
 
     @property
     def names(self):
+        """Names of the free parameters, in the order of z."""
         return [p.name for p in self.free]
 
     def values(self):
+        """Start (or fixed) values of all parameters, by name."""
         return {p.name: p.value for p in self.parameters}
 
     def z0(self, start=None):
+        """The unconstrained start vector of the free parameters.
+
+        Args:
+            start: optional values by name overriding the parameters' own start values.
+
+        Returns:
+            z as a 1-D array, one entry per free parameter.
+        """
         start = self.values() if start is None else {**self.values(), **start}
         return jnp.asarray([float(p.to_z(jnp.asarray(start[p.name], float))) for p in self.free])
 
@@ -159,6 +217,14 @@ class ParameterSet:
         return mask, names
 
     def prior_residuals(self, values):
+        """Residuals (v - mean) / sd of the Gaussian priors of the free parameters.
+
+        Args:
+            values: parameter values by name.
+
+        Returns:
+            A 1-D array, one entry per free parameter with a prior (empty if none).
+        """
         r = [(values[p.name] - p.prior[0]) / p.prior[1] for p in self.free if p.prior is not None]
         return jnp.asarray(r) if r else jnp.zeros((0,))
 

@@ -33,11 +33,40 @@ __all__ = ["ResuspensionProblem", "load_resuspension_problem", "run_resuspension
 
 
 def is_resuspension_config(text):
+    """Whether a TOML fit config is a resuspension fit (``kind = "resuspension"``).
+
+    Args:
+        text: the TOML text.
+
+    Returns:
+        True for a resuspension config, False otherwise (e.g. a column fit).
+    """
     return tomllib.loads(text).get("kind", "") == "resuspension"
 
 
 @dataclass
 class ResuspensionProblem:
+    """A resuspension fit: data, scene, parameters and the evaluator (built by
+    :func:`load_resuspension_problem`).
+
+    Attributes:
+        name: the fit's name.
+        scene: the resuspension scene (start values of the fitted roughness included).
+        pset: the fitted roughness parameters (names from ``ROUGHNESS_NAMES``).
+        u: friction velocities of the data points, m/s.
+        frac: measured fraction remaining at ``u``.
+        sigma_fraction: digitisation spread sigma_f of the fraction.
+        sigma_u_rel: relative spread s_u of u* (module docstring).
+        uncertainty_note: how the uncertainties were obtained.
+        provenance: the header lines of the data file.
+        config_text: the TOML text the problem was built from.
+        predict_diameters_um: particle diameters (um) to predict after the fit.
+        predict_u: friction velocities of the predictions, m/s.
+        evaluator: the :class:`~foulingjax.scenes.resuspension.Evaluator` of the scene.
+        grid_points: points of the log-spaced u* grid the model is evaluated on.
+        rounds: reweighting rounds of the effective-variance fit.
+    """
+
     name: str
     scene: ResuspensionScene
     pset: ParameterSet
@@ -55,11 +84,23 @@ class ResuspensionProblem:
     rounds: int = 3
 
     def model(self, v, u, diameter, setup=None):
+        """Expected fraction remaining from the evaluator.
+
+        Args:
+            v: parameter values by name (the roughness entries are used).
+            u: friction velocities, m/s.
+            diameter: median particle diameter, m.
+            setup: the evaluator's draws (None: ``evaluator.setup``).
+
+        Returns:
+            The fraction remaining at each ``u``.
+        """
         rough = {n: v[n] for n in ROUGHNESS_NAMES if n in v}
         return self.evaluator(u, diameter, rough, setup)[0]
 
     @property
     def u_grid(self):
+        """The log-spaced friction velocity grid (m/s) from 0.95 min(u) to 1.05 max(u), ``grid_points`` points."""
         return np.geomspace(0.95 * self.u.min(), 1.05 * self.u.max(), self.grid_points)
 
     def at_data(self, v, setup=None):
@@ -71,11 +112,36 @@ class ResuspensionProblem:
         return jnp.interp(lu, lg, fg), jnp.interp(lu, lg, sg)
 
     def sigma(self, v):
+        """Effective-variance uncertainty of each data point, sqrt(sigma_f^2 + (s_u u* df/du*)^2).
+
+        Args:
+            v: parameter values by name (the slope df/d ln u* is the model's there).
+
+        Returns:
+            sigma per data point.
+        """
         _, slope = self.at_data(v)
         return jnp.sqrt(self.sigma_fraction**2 + (self.sigma_u_rel * slope) ** 2)
 
 
 def load_resuspension_problem(config_path, text=None) -> ResuspensionProblem:
+    """Build a resuspension fit from a TOML config (e.g. calibration/reeks_hall_10um.toml).
+
+    Data paths are relative to the config's folder; the rows of the data file at the
+    configured ``particle_diameter_um`` are fitted.
+
+    Args:
+        config_path: the config file.
+        text: TOML text overriding the file's content (used to rebuild a fit from its results file).
+
+    Returns:
+        The :class:`ResuspensionProblem`, with its evaluator set up for the parameter
+        bounds and the prediction diameters.
+
+    Raises:
+        ValueError: if no data row has the configured diameter, a parameter is not one of
+            ``ROUGHNESS_NAMES``, or the scene does not validate.
+    """
     config_path = Path(config_path)
     cfg, text, base = read_config(config_path, text)
     dcfg = cfg["data"]
@@ -118,6 +184,15 @@ def load_resuspension_problem(config_path, text=None) -> ResuspensionProblem:
 
 
 def make_residual_fn(problem: ResuspensionProblem):
+    """The weighted residuals of the fit.
+
+    Args:
+        problem: the resuspension problem.
+
+    Returns:
+        residual_fn(v, data) -> (model - frac) / sigma at the data's u*, with ``data`` =
+        (sigma, evaluator setup): both are arguments of the jitted step, not constants.
+    """
     y = jnp.asarray(problem.frac)
 
     def residual_fn(v, data):
@@ -193,10 +268,24 @@ def resuspension_predict(problem, z, cov_z, diameters_um, u):
 
 
 def resuspension_result_tree(problem, res, unc, config_path):
+    """The results of a resuspension fit as a nested dict for :func:`foulingjax.io.write_h5`.
+
+    Args:
+        problem: the resuspension problem.
+        res: the fit result of :func:`run_resuspension_fit`.
+        unc: its Gauss-Newton uncertainty.
+        config_path: the config file (stored resolved).
+
+    Returns:
+        A dict with the model level, the scene, parameters with their intervals,
+        covariance and correlation, fit statistics (chi2 per reweighting round), the
+        reference values of Henry's bimodal fit, the observed, fitted and smooth-surface
+        curves, the predicted curves with their standard deviations, and the provenance.
+    """
     v = {k: jnp.asarray(x) for k, x in res.values.items()}
     d = problem.scene.particle_diameter
     fitted = np.asarray(problem.model(v, jnp.asarray(problem.u), d))
-    seed000 = {"asperity_radius": 2e-6, "coverage": 0.031, "small_asperity_radius": 5e-9,
+    reference = {"asperity_radius": 2e-6, "coverage": 0.031, "small_asperity_radius": 5e-9,
                "small_coverage": 0.03}
     smooth_ev = make_evaluator(problem.scene.replace(
         asperity_radius=None, coverage=None, small_asperity_radius=None, small_coverage=None))
@@ -220,7 +309,7 @@ def resuspension_result_tree(problem, res, unc, config_path):
     return {
         "kind": "resuspension", "name": problem.name,
         "config_path": str(Path(config_path).resolve()), "config_text": problem.config_text,
-        "model_level": "rough-surface adhesion (seed 000) + moment balance + quasi-static "
+        "model_level": "rough-surface adhesion (Henry's perspective) + moment balance + quasi-static "
                        "Rock'n'Roll rate (Reeks & Hall 2001)",
         "scene": {k: ("None" if x is None else x) for k, x in dataclasses.asdict(problem.scene).items()},
         "hamaker_J": problem.scene.hamaker_J,
@@ -230,7 +319,7 @@ def resuspension_result_tree(problem, res, unc, config_path):
         "chi2": res.chi2, "reduced_chi2": res.reduced_chi2, "converged": int(res.converged),
         "message": res.message, "n_evaluations": res.n_evaluations,
         "wall_time_s": res.wall_time_s, "uncertainty_model": problem.uncertainty_note,
-        "seed000_values": {k: seed000[k] for k in problem.pset.names if k in seed000},
+        "reference_values": {k: reference[k] for k in problem.pset.names if k in reference},
         "chi2_per_reweighting_round": list(getattr(res, "chi2_rounds", [])),
         "data": {"friction_velocity_m_s": problem.u, "fraction_remaining_observed": problem.frac,
                  "sigma_fraction": getattr(problem, "final_sigma", np.zeros(0)),
@@ -240,6 +329,12 @@ def resuspension_result_tree(problem, res, unc, config_path):
 
 
 def plot_fit(tree, path):
+    """Plot the measured, fitted, smooth-surface and predicted curves of a result tree to a PNG.
+
+    Args:
+        tree: the dict of :func:`resuspension_result_tree`.
+        path: output image path.
+    """
     import matplotlib
 
     matplotlib.use("Agg")

@@ -36,6 +36,18 @@ def normalized_sensitivities(model_fn, values: dict, names, mode="auto"):
 
 
 def plot_sensitivity_heatmap(S, row_labels, col_labels, path, title="d ln y / d ln theta"):
+    """Plot a sensitivity matrix as an annotated heat map (symmetric colour scale) to a PNG.
+
+    Args:
+        S: sensitivities, shape (len(row_labels), len(col_labels)).
+        row_labels: labels of the observables (rows).
+        col_labels: labels of the parameters (columns).
+        path: output image path.
+        title: the plot title.
+
+    Returns:
+        ``path``.
+    """
     import matplotlib
 
     matplotlib.use("Agg")

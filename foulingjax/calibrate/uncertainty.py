@@ -34,6 +34,20 @@ __all__ = ["Uncertainty", "gauss_newton", "profile_likelihood", "profile_interva
 
 @dataclass
 class Uncertainty:
+    """Gauss-Newton uncertainty of a fit (:func:`gauss_newton`, module docstring).
+
+    Attributes:
+        names: the free parameters, in the order of z.
+        cov_z: covariance in the unconstrained space (rows and columns of unidentified parameters 0).
+        cov: covariance of the values (delta method, D cov_z D).
+        corr: correlation matrix of the values.
+        std: standard deviation of each value, by name (inf when unidentified).
+        intervals: name -> (lower, upper), z_hat +- k sigma_z mapped back through the transform
+            (the whole range when unidentified).
+        reduced_chi2: sum of squared residuals (priors included) / (residual count - free parameters).
+        unidentified: names the data do not constrain (module docstring), pinned ones excluded.
+    """
+
     names: list
     cov_z: np.ndarray
     cov: np.ndarray

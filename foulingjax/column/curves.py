@@ -45,12 +45,18 @@ class ColumnCurves:
 
     Attributes:
         column_id: ``medium-workbook column`` (replicates of a condition differ here).
-        medium, colloid_um, velocity_mday, IS_mM, chemistry, condition_id: conditions
-            as in the data file (um, m/day, mM).
+        medium: the porous medium, "glass" or "quartz".
+        colloid_um: colloid diameter, um.
+        velocity_mday: pore velocity, m/day.
+        IS_mM: ionic strength, mM.
+        chemistry: "favorable" or "unfavorable", as in the data file.
+        condition_id: the condition, shared by replicate columns.
         c0_per_ml: influent concentration, colloids per mL (known to about a factor 2).
-        btec_pv, btec_log10, btec_censored: the curve, log10 C/C0 at pore volumes, and
-            which points are non-detects (left-censored at the quantification limit).
-        rp_depth_m, rp_log10: log10 retained colloids per 2-cm segment at mid-depths.
+        btec_pv: pore volumes of the breakthrough-elution points.
+        btec_log10: log10 C/C0 at ``btec_pv``.
+        btec_censored: which points are non-detects (left-censored at the quantification limit).
+        rp_depth_m: mid-depths of the ten 2-cm segments, m.
+        rp_log10: log10 retained colloids per segment.
     """
 
     column_id: str
@@ -69,6 +75,7 @@ class ColumnCurves:
 
     @property
     def favourable(self):
+        """Whether the column ran under favourable (attractive) chemistry."""
         return self.chemistry == "favorable"
 
     @property
@@ -78,6 +85,7 @@ class ColumnCurves:
 
 
 def default_data_path():
+    """The packaged column data file, ``foulingjax/data/johnson_columns_li.csv`` (an importlib resource)."""
     return resources.files("foulingjax").joinpath("data/johnson_columns_li.csv")
 
 

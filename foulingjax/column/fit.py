@@ -42,7 +42,12 @@ LOG10_FLOOR = 1e-12
 
 
 class Bounded:
-    """log-logit transform of named parameters between bounds."""
+    """log-logit transform of named parameters between bounds: z = logit((ln p - ln lo) / (ln hi - ln lo)).
+
+    Args:
+        spec: name -> (start, lower, upper, ...) with positive bounds (the layout of
+            ``PHYSICAL_PARAMETERS`` and ``STRUCTURES``).
+    """
 
     def __init__(self, spec):
         self.names = list(spec)
@@ -50,15 +55,39 @@ class Bounded:
         self.hi = np.log(np.array([spec[k][2] for k in self.names], float))
 
     def to_z(self, values):
+        """Unconstrained vector of named values (positions clipped to [1e-6, 1 - 1e-6] of the range).
+
+        Args:
+            values: name -> positive value, for every name of the spec.
+
+        Returns:
+            z, one entry per name in spec order.
+        """
         u = (np.log(np.array([values[k] for k in self.names], float)) - self.lo) / (self.hi - self.lo)
         u = np.clip(u, 1e-6, 1 - 1e-6)
         return jnp.asarray(np.log(u / (1 - u)))
 
     def from_z(self, z):
+        """Named values of an unconstrained vector.
+
+        Args:
+            z: one entry per name in spec order.
+
+        Returns:
+            name -> value, inside the bounds.
+        """
         u = jax.nn.sigmoid(z)
         return {k: jnp.exp(self.lo[i] + (self.hi[i] - self.lo[i]) * u[i]) for i, k in enumerate(self.names)}
 
     def dlogp_dz(self, z):
+        """Slope d ln p / dz = (ln hi - ln lo) sigmoid(z) (1 - sigmoid(z)) of each parameter.
+
+        Args:
+            z: one entry per name in spec order.
+
+        Returns:
+            The slopes, same shape as ``z``.
+        """
         u = jax.nn.sigmoid(z)
         return (self.hi - self.lo) * u * (1 - u)
 
@@ -99,9 +128,12 @@ class CurveObjective:
 
     Args:
         cols: :class:`~foulingjax.column.curves.ColumnCurves`.
-        sigma_btec, sigma_rp: standard deviations of log10 BTEC and RP points.
+        sigma_btec: standard deviation of the log10 BTEC points.
+        sigma_rp: standard deviation of the log10 RP points.
         sigma_c0: prior standard deviation of the RP level offset (log10).
         n_cells: cells of the column grid (steps per pore volume).
+        total_pv: duration of the run, pore volumes.
+        injection_pv: duration of the colloid injection, pore volumes.
     """
 
     def __init__(self, cols, sigma_btec=0.25, sigma_rp=0.2, sigma_c0=math.log10(2.0), n_cells=100,
@@ -120,6 +152,17 @@ class CurveObjective:
         return jnp.sum(d) / self.sigma_rp**2 / (n / self.sigma_rp**2 + 1.0 / self.sigma_c0**2)
 
     def column_residuals(self, i, btec_model, rp_model):
+        """Weighted residuals of column i (module docstring): scored BTEC points on the
+        floored scale, RP points with the profiled level offset, and the offset's prior.
+
+        Args:
+            i: the column's index in ``cols``.
+            btec_model: model log10 C/C0 at the column's pore volumes.
+            rp_model: model log10 colloids per segment.
+
+        Returns:
+            The residual vector (scored BTEC points, ten RP points, one prior term).
+        """
         a = self.arr
         sc = a["scored"][i]
         rb = (floored(btec_model) - floored(a["btec"][i])) / self.sigma_btec
@@ -129,6 +172,16 @@ class CurveObjective:
         return jnp.concatenate([rb, rr, jnp.reshape(delta / self.sigma_c0, (1,))])
 
     def curves_physical(self, v, numerics, i):
+        """Model curves of the physical model for column i alone.
+
+        Args:
+            v: shared parameter values by name (``PHYSICAL_PARAMETERS``).
+            numerics: the model's :class:`~foulingjax.column.models.PhysicalNumerics`.
+            i: the column's index.
+
+        Returns:
+            (log10 C/C0 at the data's pore volumes, log10 colloids per segment).
+        """
         systems, weights = physical_systems(v, self.conds[i], self.grid.n_cells, numerics)
         return model_curves(systems, weights, self.grid, self.arr["pv"][i], self.arr["log10_scale"][i],
                             PHYSICAL_RETAINED)
@@ -154,10 +207,30 @@ class CurveObjective:
         return out
 
     def residuals_physical(self, v, numerics):
+        """Weighted residuals of the physical model over every column, concatenated.
+
+        Args:
+            v: shared parameter values by name.
+            numerics: the model's :class:`~foulingjax.column.models.PhysicalNumerics`.
+
+        Returns:
+            The residual vector (:meth:`column_residuals` of each column in turn).
+        """
         curves = self.all_curves_physical(v, numerics)
         return jnp.concatenate([self.column_residuals(i, b, r) for i, (b, r) in enumerate(curves)])
 
     def curves_structure(self, name, v, i):
+        """Model curves of a conventional structure for column i.
+
+        Args:
+            name: the structure, a key of ``STRUCTURES``.
+            v: its parameter values by name, with ``peclet`` (dispersion 1 / peclet, in
+                column lengths and pore volumes).
+            i: the column's index.
+
+        Returns:
+            (log10 C/C0 at the data's pore volumes, log10 colloids per segment).
+        """
         systems, weights = structure_systems(name, v, 1.0 / v["peclet"], self.grid.n_cells)
         return model_curves(systems, weights, self.grid, self.arr["pv"][i], self.arr["log10_scale"][i])
 
@@ -208,8 +281,13 @@ def fit_physical(obj: CurveObjective, start=None, fixed=None, numerics=None, max
     """Fit the shared parameters of the physical model to every column of ``obj``.
 
     Args:
+        obj: the objective over the columns.
         start: optional start values (dict); defaults from ``PHYSICAL_PARAMETERS``.
         fixed: optional {name: value} held fixed.
+        numerics: the model's :class:`~foulingjax.column.models.PhysicalNumerics` (None: defaults).
+        maxiter: Levenberg-Marquardt iterations at most.
+        progress: optional callback progress(iteration, chi2) after each accepted step.
+
     Returns:
         dict with ``values``, ``chi2``, ``n_data``, ``iterations``, ``n_evaluations``,
         ``converged``, ``wall_time_s``, ``covariance_log`` (Gauss-Newton covariance of
@@ -300,12 +378,22 @@ def predict_curves(values, conditions, n_cells=100, numerics=None, n_points=201,
 
     Args:
         values: fitted shared parameters (dict).
-        conditions: dicts with ``medium, colloid_um, velocity_mday, IS_mM, C0_per_mL`` and
-            optionally ``injection_pv``, ``zeta_colloid_mV``, ``zeta_collector_mV``,
-            ``chemistry``.
+        conditions: dicts with ``medium``, ``colloid_um``, ``velocity_mday``, ``IS_mM``,
+            ``C0_per_mL`` and optionally ``injection_pv``, ``zeta_colloid_mV``,
+            ``zeta_collector_mV``, ``chemistry``.
+        n_cells: cells of the column grid.
+        numerics: the model's :class:`~foulingjax.column.models.PhysicalNumerics` (None: defaults).
+        n_points: output points over 0 to ``total_pv`` pore volumes.
+        injection_pv: injection duration (pore volumes) where a condition gives none.
+        total_pv: duration of the run, pore volumes.
+
     Returns:
         one record per condition: its fields plus ``btec`` {``pore_volumes``,
-        ``log10_c_c0``} on 0-10 PV and ``rp`` {``depth_m``, ``log10_retained_per_segment``}.
+        ``log10_c_c0``} on 0 to ``total_pv`` PV (None below the floor) and ``rp`` {``depth_m``,
+        ``log10_retained_per_segment``}.
+
+    Raises:
+        ValueError: if a condition's ``C0_per_mL`` is not a finite positive number.
     """
     numerics = PhysicalNumerics() if numerics is None else numerics
     out = []

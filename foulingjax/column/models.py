@@ -172,8 +172,8 @@ class PhysicalNumerics:
 
 
 def class_rates(v, c, numerics: PhysicalNumerics):
-    """Per-class log10 alpha_p, log alpha_sec and the well depth (kT) for an unfavourable
-    column ``c``; arrays of shape (n_classes,)."""
+    """Per-class ln alpha_p (natural log), ln alpha_sec and the secondary-well depth (kT)
+    for an unfavourable column ``c``; arrays of shape (n_classes,)."""
     zc = 1e-3 * c["zeta_colloid_mV"] * jnp.exp(v["zeta_spread"] * jnp.asarray(numerics.nodes))
     rough = Roughness(v["asperity_radius"], v["coverage"])
 

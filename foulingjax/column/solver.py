@@ -95,14 +95,17 @@ class ColumnGrid(NamedTuple):
 
     @property
     def dx(self):
+        """Cell size in column lengths, 1 / n_cells (also the time step, in PV)."""
         return 1.0 / self.n_cells
 
     @property
     def n_steps(self):
+        """Number of time steps (cell transits) of the run, total_pv x n_cells."""
         return int(round(self.total_pv * self.n_cells))
 
     @property
     def n_inject(self):
+        """Number of time steps of the injection, injection_pv x n_cells."""
         return int(round(self.injection_pv * self.n_cells))
 
 
@@ -215,8 +218,10 @@ def _expm_batch(a):
 
 
 def _tridiag_cn(d, grid: ColumnGrid, dtype):
-    """Crank-Nicolson dispersion step (1 - r/2 L) c' = (1 + r/2 L) c + inflow, with L the
-    second difference with zero-flux outlet and the chosen inlet, r = D dt / dx^2."""
+    """The dispersion operator of a step: r = D dt / dx^2 and the diagonals of L, the
+    second difference with zero-flux outlet and the chosen inlet. (The name is from a
+    Crank-Nicolson step; :func:`solve_split` now integrates c' = r L c exactly, with the
+    matrix exponential.) Returns (r, main diagonal, lower, upper)."""
     n = grid.n_cells
     r = d * grid.dx / grid.dx**2 * 1.0  # dt = dx (one cell transit per step)
     ones = jnp.ones((n,), dtype)
@@ -329,11 +334,16 @@ def solve_mol(system: ColumnSystem, grid: ColumnGrid, times, solver=None, rtol=1
     ``rtol``/``atol``), restarted at the end of the pulse.
 
     Args:
-        system, grid: as :func:`solve_split`.
+        system: as :func:`solve_split`.
+        grid: as :func:`solve_split`.
         times: times in PV at which the effluent is returned (the outlet-face value,
             extrapolated from the last two cells with zero dispersive flux, i.e. the last
             cell's value).
-        solver: a diffrax solver instance.
+        solver: a diffrax solver instance (None: ``diffrax.Kvaerno5()``).
+        rtol: relative tolerance of the PID step controller.
+        atol: absolute tolerance of the PID step controller.
+        max_steps: diffrax step limit of each of the two integrations.
+        check: validate concrete inputs first (:func:`check_system`).
 
     Returns:
         :class:`ColumnSolution` at ``times`` (``eluted`` is the trapezoid integral of

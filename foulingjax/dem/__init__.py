@@ -1,4 +1,4 @@
-"""Collective dynamics (issue 5): a DEM engine on jax-md with contact laws, friction
+"""Collective dynamics: a DEM engine on jax-md with contact laws, friction
 history, rotation, walls, DLVO pair forces, drag, injection and irreversible adhesion;
 the mesh-scale Darcy fluid (:mod:`foulingjax.dem.darcy`); clogging metrics."""
 

@@ -3,7 +3,7 @@ package ``__init__``.
 
 Why: ``jax_md/__init__.py`` imports every submodule. ``rigid_body`` evaluates ~120
 eager jnp operations at import time (each one an XLA compilation), and ``nn`` pulls in
-e3nn_jax and scipy.signal. On this 2-core CPU that is 6.7 s of the 8.6 s that
+e3nn_jax and scipy.signal. On a 2-core CPU that is 6.7 s of the 8.6 s that
 ``import jax_md`` takes, for modules the DEM engine never uses. Every process that runs
 a DEM scene paid it: a ``foulingjax run pore-clogging`` that only reports a bad option,
 each test worker, each notebook kernel.

@@ -11,8 +11,8 @@ half list but needs no scatter-add, which is what makes the CPU path fast.
 
 Laws (``law``):
 
-* ``"hooke"``: linear spring-dashpot F_n = k_n delta + c_n d(delta)/dt (seed 003 eq 4;
-  seed 002 table 5.1), c_n from the restitution coefficient for the pair's effective
+* ``"hooke"``: linear spring-dashpot F_n = k_n delta + c_n d(delta)/dt (Amir Hosseini & Tahmasebi (2023) eq 4;
+  Barros (MSc thesis) table 5.1), c_n from the restitution coefficient for the pair's effective
   mass (:func:`~foulingjax.interactions.contact.hooke_damping_from_restitution`), so the
   restitution is exact whatever the masses. The dashpot is weighted by the fraction of
   the last step spent in contact, so it switches on and off continuously and gradients
@@ -21,12 +21,12 @@ Laws (``law``):
   2 sqrt(5/6) beta sqrt(S_n m*) d(delta)/dt, S_n = 2 E* sqrt(R delta),
   beta = -ln e / sqrt(ln^2 e + pi^2) (the damping used by LAMMPS ``granular`` and EDEM;
   restitution then depends weakly on speed, which is physical for Hertz).
-* ``"jkr"``: the JKR force of seed 004 eqs (6)-(10) with its hysteresis: a contact forms
+* ``"jkr"``: the JKR force of the JKR microchannel study eqs (6)-(10) with its hysteresis: a contact forms
   when the surfaces touch (delta >= 0) and breaks only at delta = -delta_C, which the
   pair state ``touching`` remembers; plus the Hooke-like dashpot with the stiffness
   dF/d(delta) at zero load. Under load control the pull-off force is F_C = 3 pi gamma R.
 
-Tangential (when ``friction > 0``): the Coulomb-limited spring with history (seed 003
+Tangential (when ``friction > 0``): the Coulomb-limited spring with history (Amir Hosseini & Tahmasebi (2023)
 eq 5) with stiffness k_t = ``tangential_ratio`` k_n (Hooke) or 8 G* sqrt(R delta)
 (Hertz/JKR, G* = E* ``tangential_ratio``), and no tangential dashpot by default.
 jax-md has no tangential history or sphere rotation; both live in the engine's own
@@ -53,12 +53,15 @@ class ContactLaw(NamedTuple):
     the floats are differentiable, the friction coefficient too (a traced one takes the
     frictional path, :func:`friction_on`).
 
-    stiffness: k_n of the Hooke law (N/m); modulus: E* (Pa) for Hertz and JKR;
-    restitution: normal restitution coefficient e in (0, 1];
-    surface_energy: gamma of seed 004 (J/m^2, F_C = 3 pi gamma R) for JKR;
-    friction: Coulomb coefficient mu (0 switches the tangential force off);
-    tangential_ratio: k_t / k_n (Hooke, default 2/7) or G*/E* (Hertz/JKR);
-    tangential_damping: c_t / c_n (default 0, as LAMMPS ``dampflag 0``-like sticking).
+    Attributes:
+        law: "hooke", "hertz" or "jkr" (module docstring).
+        stiffness: k_n of the Hooke law (N/m).
+        modulus: effective modulus E* (Pa) for Hertz and JKR.
+        restitution: normal restitution coefficient e in (0, 1].
+        surface_energy: gamma of the JKR microchannel study (J/m^2, F_C = 3 pi gamma R) for JKR.
+        friction: Coulomb coefficient mu (0 switches the tangential force off).
+        tangential_ratio: k_t / k_n (Hooke, default 2/7) or G*/E* (Hertz/JKR).
+        tangential_damping: c_t / c_n (default 0, as LAMMPS ``dampflag 0``-like sticking).
     """
 
     law: str = "hooke"
@@ -108,33 +111,52 @@ def _beta(e):
 # vectorisation), so the whole contact kernel is written component-wise.
 
 def dot(a, b):
+    """Dot product a . b of two component-tuple vectors (one array per component)."""
     return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
 
 
 def cross(a, b):
+    """Cross product a x b of two component-tuple vectors."""
     return (a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0])
 
 
 def scale(s, a):
+    """Product s a of a scalar (or array broadcasting against the components) and a component-tuple vector."""
     return (s * a[0], s * a[1], s * a[2])
 
 
 def add(a, b):
+    """Sum a + b of two component-tuple vectors."""
     return (a[0] + b[0], a[1] + b[1], a[2] + b[2])
 
 
 def sub(a, b):
+    """Difference a - b of two component-tuple vectors."""
     return (a[0] - b[0], a[1] - b[1], a[2] - b[2])
 
 
 def where(c, a, b):
+    """Component-wise ``jnp.where(c, a, b)`` for component-tuple vectors."""
     return tuple(jnp.where(c, x, y) for x, y in zip(a, b))
 
 
 def tangential_spring3(xi, v_t, dt, k_t, c_t, friction, normal_force):
-    """Component-wise :func:`foulingjax.interactions.contact.tangential_spring`
-    (seed 003 eq 5): trial F = -k_t (xi + v_t dt) - c_t v_t, limited to mu |F_n|; on
-    sliding the spring is reset to match the limited force."""
+    """One update of the Coulomb-limited tangential spring with history (Cundall &
+    Strack 1979; Amir Hosseini & Tahmasebi 2023, eq. 5), on component tuples.
+
+    Args:
+        xi: accumulated tangential displacement (m), a tuple of three arrays.
+        v_t: tangential relative velocity (m/s), a tuple of three arrays.
+        dt: time step (s).
+        k_t: tangential stiffness (N/m).
+        c_t: tangential damping coefficient (kg/s).
+        friction: Coulomb friction coefficient mu.
+        normal_force: normal force (N); the tangential force is limited to mu |F_n|.
+
+    Returns:
+        (xi', F_t): the trial force is F = -k_t (xi + v_t dt) - c_t v_t; on sliding it is
+        limited to mu |F_n| along itself and the spring reset so that it matches.
+    """
     xi_new = add(xi, scale(dt, v_t))
     f_trial = sub(scale(-k_t, xi_new), scale(c_t, v_t))
     norm2 = dot(f_trial, f_trial)
@@ -149,19 +171,31 @@ def tangential_spring3(xi, v_t, dt, k_t, c_t, friction, normal_force):
 
 def contact_force(law: ContactLaw, n, delta, v_c, radius_i, radius_eff, mass_eff,
                   history, touching, dt):
-    """Force on body i from one contact, its torque about i's centre and the new pair
-    state. Vectors are tuples of three equally shaped arrays.
+    """Force on body i from one contact, its torque about i's centre and the new pair state.
 
-    n: unit vector from the other body towards i; delta: overlap R_i + R_j - |r| (m;
-    negative = gap); v_c: velocity of i's surface relative to the other's at the
-    contact point; radius_i: lever arm of i (its radius); radius_eff, mass_eff: the
-    pair's effective radius and mass; history: tangential spring xi; touching: bool,
-    the JKR contact state; dt: time step (s).
+    Vectors are tuples of three equally shaped arrays. The laws are those of the module
+    docstring (Hooke: Amir Hosseini & Tahmasebi (2023) eq 4; JKR: the JKR microchannel
+    study eqs (6)-(10); tangential spring: Amir Hosseini & Tahmasebi (2023) eq 5).
 
-    Returns (force, torque, new_history, new_touching); force and torque are vectors
-    (torque None when friction is off); new_touching is the contact state (JKR) or, for
-    Hooke, whether the pair is engaged (overlapping, or separated by less than one
-    step of travel, where the partial dashpot and the spring still act).
+    Args:
+        law: the contact law and its parameters (``law.law`` is static).
+        n: unit vector from the other body towards i (component tuple).
+        delta: overlap R_i + R_j - |r| (m; negative = gap).
+        v_c: velocity of i's surface relative to the other's at the contact point (m/s,
+            component tuple).
+        radius_i: lever arm of i (its radius, m).
+        radius_eff: the pair's effective radius R_i R_j / (R_i + R_j) (m; R_i for a wall).
+        mass_eff: the pair's effective mass m_i m_j / (m_i + m_j) (kg; m_i for a wall).
+        history: tangential spring displacement xi (m, component tuple).
+        touching: bool array, the JKR contact state of the previous step.
+        dt: time step (s).
+
+    Returns:
+        (force, torque, new_history, new_touching): force (N) and torque (N m) are
+        component tuples (torque None when friction is off); new_touching is the contact
+        state (JKR) or, for Hooke, whether the pair is engaged (overlapping, or separated
+        by less than one step of travel, where the partial dashpot and the spring still
+        act).
     """
     vn = dot(v_c, n)
     delta_dot = -vn  # > 0 while approaching

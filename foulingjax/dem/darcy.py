@@ -1,5 +1,5 @@
-"""Mesh-scale Darcy fluid for two-way coupling (seed 000, "porous media" approach;
-seed 001 eq 17; seed 002 eq 5.2).
+"""Mesh-scale Darcy fluid for two-way coupling (Henry's perspective, "porous media" approach;
+Agbangla et al. (2014) eq 17; Barros (MSc thesis) eq 5.2).
 
 The deposit is seen by the fluid only through its local solid fraction on a grid
 (particle volumes spread by cloud-in-cell weights, :func:`solid_fraction_cic`); each
@@ -14,7 +14,7 @@ system is symmetric positive definite and solved matrix-free by conjugate gradie
 ``lax.custom_linear_solve``, so gradients go through the solve implicitly (one adjoint
 CG solve), not through its iterations.
 
-Outputs: flow rate, effective permeability k = mu Q L / (A dp) (Darcy's law, seed 001
+Outputs: flow rate, effective permeability k = mu Q L / (A dp) (Darcy's law, Agbangla et al. (2014)
 eq 17 at fixed flow rate is the same ratio k/k0 = dp0/dp), the additional resistance
 1/k - 1/k0, and the superficial velocity field at cell centres (interstitial velocity =
 superficial / porosity), which the DEM uses as the fluid velocity seen.
@@ -22,7 +22,7 @@ superficial / porosity), which the DEM uses as the fluid velocity seen.
 What the mesh-scale model can and cannot capture: it resolves the flow diversion
 between cells and the loss of conductance where the deposit grows, at the scale of the
 grid; it cannot resolve pore-scale no-slip flow around individual grains (the pack of
-seed 002 is 3x less permeable in pore-resolved CFD than Kozeny-Carman, a factor a
+Barros (MSc thesis) is 3x less permeable in pore-resolved CFD than Kozeny-Carman, a factor a
 Darcy model only gets by recalibrating the Kozeny constant), lubrication, or the flow
 through a single pore throat narrower than a cell.
 """
@@ -38,12 +38,12 @@ import numpy as np
 from jax.scipy.sparse.linalg import cg
 
 __all__ = ["kozeny_carman", "cell_permeability", "DarcyGrid", "darcy_solve", "DarcyResult",
-           "solid_fraction_cic", "sphere_solid_fraction", "fcc_pack_seed002",
+           "solid_fraction_cic", "sphere_solid_fraction", "fcc_pack_barros",
            "interpolate_velocity", "suspension_flow", "ball_points"]
 
 
 def kozeny_carman(porosity, diameter, kozeny=5.0):
-    """Kozeny-Carman permeability k = eps^3 d^2 / (36 K (1 - eps)^2) (seed 002 eq 5.2;
+    """Kozeny-Carman permeability k = eps^3 d^2 / (36 K (1 - eps)^2) (Barros (MSc thesis) eq 5.2;
     K = 5 for beds of spheres gives the familiar 180). m^2 for d in m."""
     return porosity**3 * diameter**2 / (36.0 * kozeny * (1.0 - porosity) ** 2)
 
@@ -69,10 +69,21 @@ class DarcyGrid(NamedTuple):
 
     @property
     def spacing(self):
+        """Cell sizes (hx, hy, hz) = lengths / shape, m."""
         return tuple(L / n for L, n in zip(self.lengths, self.shape))
 
 
 class DarcyResult(NamedTuple):
+    """Solution of :func:`darcy_solve`.
+
+    Attributes:
+        pressure: cell-centred pressure (nx, ny, nz), Pa.
+        flow_rate: volume flow rate through the outlet face, m^3/s.
+        permeability: effective permeability of the whole domain, k = mu Q L / (A dp), m^2.
+        velocity: superficial velocity at the cell centres (nx, ny, nz, 3), m/s.
+        cg_residual: relative residual |A p - b| / |b| of the conjugate-gradient solve.
+    """
+
     pressure: jnp.ndarray      # (nx, ny, nz) Pa
     flow_rate: jnp.ndarray     # m^3/s through the outlet
     permeability: jnp.ndarray  # effective k of the whole domain, m^2
@@ -292,10 +303,10 @@ def sphere_solid_fraction(centers, radius, grid: DarcyGrid, sub=8):
     return inside.mean(1).reshape(grid.shape)
 
 
-def fcc_pack_seed002(diameter=0.01):
-    """The sphere pack of seed 002 (sec. 4.1): 27 spheres of diameter 1 cm in three
+def fcc_pack_barros(diameter=0.01):
+    """The sphere pack of Barros (MSc thesis) (sec. 4.1): 27 spheres of diameter 1 cm in three
     layers along the flow, in a 3.2 x 3.2 cm cross-section over L = 3 cm, porosity
-    1 - 27 (pi/6) d^3 / (3.2 x 3.2 x 3.0 cm^3) = 0.539. The seed gives the lattice
+    1 - 27 (pi/6) d^3 / (3.2 x 3.2 x 3.0 cm^3) = 0.539. The paper gives the lattice
     only as "fcc" with figures missing; here each layer is a 3 x 3 square array of
     pitch 3.2/3 cm and the middle layer is shifted by half a pitch (ABA stacking),
     periodic across the section. Returns (centers (27, 3), lengths (Lx, Ly, Lz))."""

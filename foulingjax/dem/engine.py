@@ -74,12 +74,46 @@ class Particles(NamedTuple):
 
 
 def make_particles(radius, density):
+    """Per-particle constants of homogeneous solid spheres.
+
+    Args:
+        radius: sphere radii (m), shape (N,).
+        density: material density (kg/m^3), a scalar or shape (N,).
+
+    Returns:
+        :class:`Particles` with mass 4/3 pi R^3 rho (kg) and moment of inertia
+        2 m R^2 / 5 (kg m^2).
+    """
     radius = jnp.asarray(radius)
     mass = 4.0 / 3.0 * jnp.pi * radius**3 * density
     return Particles(radius, mass, 0.4 * mass * radius**2)
 
 
 class DEMState(NamedTuple):
+    """State of a DEM run (a pytree, carried through ``lax.scan``), N particle slots,
+    K neighbour slots per particle and W walls.
+
+    Attributes:
+        position: centre positions (N, 3), m (or the run's length unit).
+        velocity: translational velocities (N, 3), m/s.
+        omega: angular velocities (N, 3), rad/s.
+        force: total force of the last evaluation (N, 3), N.
+        torque: total torque of the last evaluation (N, 3), N m.
+        history: tangential spring displacement per neighbour slot (3, N, K), m.
+        touching: JKR contact state per neighbour slot (N, K), bool.
+        idx: the neighbour ids (N, K) that ``history`` and ``touching`` refer to.
+        wall_history: tangential spring displacement per (particle, wall) (3, N, W), m.
+        wall_touching: JKR contact state per (particle, wall) (N, W), bool.
+        active: (N,) bool, the particle is in the domain (inactive ones are parked).
+        fixed: (N,) bool, the particle is stuck (irreversible adhesion).
+        n_capped: () int, overdamped particle-steps whose displacement was capped.
+        step: () int, steps taken (seeds the Brownian noise).
+        fluid: data passed to ``Drag.fluid_velocity`` (e.g. a Darcy velocity grid), or None.
+        dt_scale: () float or None; the overdamped step runs dt x dt_scale (a traced
+            value, so a host-side step controller changes it without recompiling;
+            None = 1).
+    """
+
     position: jnp.ndarray       # (N, 3)
     velocity: jnp.ndarray       # (N, 3)
     omega: jnp.ndarray          # (N, 3)
@@ -114,9 +148,27 @@ class Drag:
     voidage_exponent: float = 0.0
 
     def coefficient(self, radius):
+        """Drag coefficient gamma = 6 pi mu R eps^(-voidage_exponent).
+
+        Args:
+            radius: particle radius (m), any shape.
+
+        Returns:
+            The drag coefficient (kg/s), shaped like ``radius``.
+        """
         return 6.0 * jnp.pi * self.viscosity * radius * self.voidage ** (-self.voidage_exponent)
 
     def velocity(self, x, fluid=None):
+        """Fluid velocity u(x) at the particle positions.
+
+        Args:
+            x: positions (N, 3), m.
+            fluid: the state's ``fluid`` data handed to ``fluid_velocity`` (e.g. a
+                velocity grid), or None.
+
+        Returns:
+            u(x) (N, 3), m/s; zeros when ``fluid_velocity`` is None (fluid at rest).
+        """
         if self.fluid_velocity is None:
             return jnp.zeros_like(x)
         return self.fluid_velocity(x, fluid)
@@ -126,19 +178,25 @@ class Drag:
 class ForceField:
     """What acts on the particles.
 
-    contact / wall_contact: :class:`~foulingjax.dem.contacts.ContactLaw` for pairs and
-    for walls (None = same as ``contact``); walls: tuple of SDF walls;
-    pair_force(h, R_i, R_j) and wall_force(h, R_i): extra normal forces along the line
-    of centres (positive = repulsive, N) at surface gap h, e.g. the DLVO forms of seed
-    001 (evaluated where h < ``range``); gravity: acceleration vector with buoyancy
-    folded in (m/s^2) or None; drag: :class:`Drag` or None; backend: "auto", "native" or
-    "xla", the pair kernel (:mod:`foulingjax.dem.native`: a fused C++ kernel on the CPU
-    for the Hooke law without an extra pair force; "auto" uses it where it applies);
-    barriers: SDF walls that act on the particles through the normal part of
-    ``wall_law`` only (frictionless, no history), with no ``wall_force`` and no
-    irreversible adhesion or freezing: a particle-tight but fluid-permeable surface such
-    as the inlet plane of a flow domain, which keeps particles that the suspension's
-    repulsion pushes upstream inside the domain.
+    Attributes:
+        contact: :class:`~foulingjax.dem.contacts.ContactLaw` for particle pairs.
+        wall_contact: the contact law for walls (None = same as ``contact``).
+        walls: tuple of SDF walls (:mod:`foulingjax.dem.walls`).
+        pair_force: pair_force(h, R_i, R_j), an extra normal force along the line of
+            centres (positive = repulsive, N) at surface gap h, e.g. the DLVO forms of
+            Agbangla, Climent & Bacchin (2014) (evaluated where h < ``range``), or None.
+        wall_force: wall_force(h, R_i), the same for particle-wall gaps, or None.
+        range: the gap below which ``pair_force`` and ``wall_force`` are evaluated.
+        gravity: acceleration vector with buoyancy folded in (m/s^2), or None.
+        drag: :class:`Drag`, or None.
+        backend: "auto", "native" or "xla", the pair kernel (:mod:`foulingjax.dem.native`:
+            a fused C++ kernel on the CPU for the Hooke law without an extra pair force;
+            "auto" uses it where it applies).
+        barriers: SDF walls that act on the particles through the normal part of
+            ``wall_law`` only (frictionless, no history), with no ``wall_force`` and no
+            irreversible adhesion or freezing: a particle-tight but fluid-permeable surface
+            such as the inlet plane of a flow domain, which keeps particles that the
+            suspension's repulsion pushes upstream inside the domain.
     """
 
     contact: ContactLaw = ContactLaw()
@@ -154,6 +212,7 @@ class ForceField:
 
     @property
     def wall_law(self):
+        """The contact law for particle-wall contacts: ``wall_contact``, or ``contact`` when that is None."""
         return self.contact if self.wall_contact is None else self.wall_contact
 
 
@@ -345,6 +404,17 @@ class NeighborFns:
                                                               cell_capacity)
 
     def update(self, nbrs, position):
+        """Rebuild the list at ``position``, keeping its capacity.
+
+        Args:
+            nbrs: the jax-md ``NeighborList`` to rebuild (from :meth:`allocate`).
+            position: particle positions (N, 3).
+
+        Returns:
+            The rebuilt ``NeighborList`` (same capacity) with ``reference_position`` set
+            to ``position`` and its error flag raised on overflow (check
+            ``did_buffer_overflow`` on the host, as :func:`simulate` does).
+        """
         if self.builder == "jax-md":
             with jax.numpy_rank_promotion("allow"):
                 return nbrs.update(position)
@@ -399,13 +469,30 @@ def make_neighbor_fn(displacement_fn, box, cutoff, skin, capacity_multiplier=1.2
 
 
 def init_state(position, nbrs, n_walls, velocity=None, active=None, fixed=None, fluid=None):
+    """A fresh :class:`DEMState` at rest: zero rotation, forces, torques and pair histories.
+
+    Args:
+        position: particle positions (N, 3).
+        nbrs: the neighbour list (its ``idx`` sets the K neighbour slots), or an (N, K)
+            int array of neighbour ids directly (id N = empty slot), for runs with a
+            fixed neighbour set (a single particle: shape (1, 0); all pairs).
+        n_walls: number of walls W (sizes the per-wall history).
+        velocity: initial velocities (N, 3); None = zero.
+        active: (N,) bool mask of the particles in the domain; None = all.
+        fixed: (N,) bool mask of stuck particles; None = none.
+        fluid: data for ``Drag.fluid_velocity`` (e.g. a velocity grid), or None.
+
+    Returns:
+        The initial :class:`DEMState` (forces are filled in by the integrator's ``init_fn``).
+    """
     n = position.shape[0]
-    k = nbrs.idx.shape[1]
+    idx = nbrs.idx if hasattr(nbrs, "idx") else jnp.asarray(nbrs, jnp.int32)
+    k = idx.shape[1]
     z = jnp.zeros_like(position)
     return DEMState(
         position=position, velocity=z if velocity is None else velocity, omega=z,
         force=z, torque=z, history=jnp.zeros((3, n, k), position.dtype),
-        touching=jnp.zeros((n, k), bool), idx=nbrs.idx,
+        touching=jnp.zeros((n, k), bool), idx=idx,
         wall_history=jnp.zeros((3, n, n_walls), position.dtype),
         wall_touching=jnp.zeros((n, n_walls), bool),
         active=jnp.ones(n, bool) if active is None else active,
@@ -585,7 +672,7 @@ def velocity_verlet(field_: ForceField, box, shift_fn, particles: Particles, dt,
     half-step velocities (dashpots, friction, drag), half kick. Fixed and inactive
     particles do not move. Returns (init_fn, step_fn); step_fn(state) -> state uses
     the neighbour ids in ``state.idx`` (kept fresh by :func:`simulate`).
-    ``freeze_on_wall``: the "freeze" rule of seed 004, a particle whose surface touches
+    ``freeze_on_wall``: the "freeze" rule of the JKR microchannel study, a particle whose surface touches
     a wall is fixed for the rest of the run (checked every step)."""
     force_fn = make_force_fn(field_, box, particles)
     inv_m = 1.0 / particles.mass[:, None]
@@ -628,14 +715,14 @@ def velocity_verlet(field_: ForceField, box, shift_fn, particles: Particles, dt,
 def overdamped(field_: ForceField, box, shift_fn, particles: Particles, dt,
                temperature=0.0, max_step=0.1, stick_gap=None, key=None):
     """Drag-dominated (overdamped) step for colloids, the Brownian-dynamics limit of
-    seed 000 (backup slide): dx = [u(x) + F / gamma] dt + sqrt(2 k_B T / gamma) dW, with
+    Henry's perspective (backup slide): dx = [u(x) + F / gamma] dt + sqrt(2 k_B T / gamma) dW, with
     gamma = 6 pi mu R (requires ``field_.drag``). Contacts are conservative here (no
     inertia to damp). The displacement of one step is capped at ``max_step`` R (steep
     short-range forces stay stable; the number of capped particle-steps is counted in
     ``state.n_capped`` and reported by the scenes). ``temperature`` in K for
     SI runs (0: no Brownian motion); ``key`` a PRNG key for the noise (folded with the
-    step counter). ``stick_gap`` switches on the irreversible-adhesion rule of seeds 001
-    and 004: a free particle whose surface gap to a wall or to a fixed particle falls
+    step counter). ``stick_gap`` switches on the irreversible-adhesion rule of Agbangla et al.
+    (2014) and the JKR microchannel study: a free particle whose surface gap to a wall or to a fixed particle falls
     below stick_gap is fixed for the rest of the run. With ``state.dt_scale`` set (an
     array), the step is dt x dt_scale: an adaptive controller outside jit (the pore
     scene's) halves it where the cap binds and grows it back, with no recompilation."""
@@ -682,8 +769,19 @@ def overdamped(field_: ForceField, box, shift_fn, particles: Particles, dt,
 
 
 def stick(st: DEMState, box, radius, walls, gap):
-    """Irreversible adhesion (seeds 001, 004): free particles within ``gap`` of a wall
-    or of a fixed particle become fixed."""
+    """Irreversible adhesion (Agbangla et al. (2014) and the JKR microchannel study):
+    free particles within ``gap`` of a wall or of a fixed particle become fixed.
+
+    Args:
+        st: the current state (its ``idx`` gives the candidate pairs).
+        box: side lengths of the periodic box (an entry None: that axis is not periodic).
+        radius: particle radii (N,).
+        walls: tuple of SDF walls.
+        gap: the capture distance between surfaces (same unit as the positions).
+
+    Returns:
+        The new ``fixed`` mask (N,): the old one plus the active particles captured now.
+    """
     n = st.position.shape[0]
     idx = st.idx
     valid = idx < n
@@ -765,10 +863,26 @@ def make_runner(step_fn, neighbor_fn: NeighborFns, box, block=20, dt=None):
     """Jitted ``run(state, nbrs, n_blocks) -> (state, nbrs, bad)`` advancing
     n_blocks * block steps with the Verlet-skin rule: before a block the list is
     rebuilt if the displacement since the last build plus twice the distance the
-    fastest particle covers in a block could pass skin/2; the block runs without any rebuild while tracking the largest displacement; if it
-    exceeded skin/2 (a pair could have come within the cutoff unseen) the block is
-    rerun from its start with a fresh list. ``bad`` is set when even that was not
-    enough (particles cross skin/2 within one block): the caller raises."""
+    fastest particle covers in a block could pass skin/2; the block runs without any
+    rebuild while tracking the largest displacement; if it exceeded skin/2 (a pair
+    could have come within the cutoff unseen) the block is rerun from its start with a
+    fresh list. ``bad`` is set when even that was not enough (particles cross skin/2
+    within one block): the caller raises.
+
+    Args:
+        step_fn: one integrator step, state -> state (from :func:`velocity_verlet` or
+            :func:`overdamped`).
+        neighbor_fn: the neighbour-list functions (its ``skin`` sets the rule).
+        box: side lengths of the periodic box (an entry None: that axis is not periodic).
+        block: steps per block (static).
+        dt: time step used to bound the travel per block; None = ``step_fn.dt``.
+
+    Returns:
+        The jitted ``run`` function (``n_blocks`` static).
+
+    Raises:
+        ValueError: if no time step is given and ``step_fn`` has no ``dt`` attribute.
+    """
     lengths = tuple(None if b is None else float(b) for b in box)
     half2 = (0.5 * neighbor_fn.skin) ** 2
     # the per-step skin check in one C++ pass where the native kernels are in use

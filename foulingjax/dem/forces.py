@@ -5,8 +5,8 @@ repulsive, N; h the surface gap in m).
 * :func:`dlvo_pair_force` / :func:`dlvo_wall_force`: any DLVO law of
   :mod:`foulingjax.interactions.dlvo` (Gregory/Czarnecki/Hamaker vdW, LSA/HHF/Bell EDL,
   Born) in the sphere-sphere (unequal radii) or sphere-plate geometry, as -dU/dh;
-* :func:`seed001_pair_force` / :func:`seed001_wall_force`: the force forms of seed 001
-  (eqs 10-14: Feke-Schowalter vdW, the seed's EDL forms, the non-overlap force).
+* :func:`agbangla_pair_force` / :func:`agbangla_wall_force`: the force forms of Agbangla et al. (2014)
+  (eqs 10-14: Feke-Schowalter vdW, the paper's EDL forms, the non-overlap force).
 """
 
 from __future__ import annotations
@@ -16,12 +16,12 @@ import jax.numpy as jnp
 
 from ..constants import VACUUM_PERMITTIVITY
 from ..interactions.dlvo import DLVOModel, DLVOParams, dlvo_energy
-from ..interactions.edl import edl_force_seed001_sphere_plate, edl_force_seed001_sphere_sphere
+from ..interactions.edl import edl_force_agbangla_sphere_plate, edl_force_agbangla_sphere_sphere
 from ..interactions.shortrange import nonoverlap_force
 from ..interactions.vdw import (vdw_force_feke_schowalter_sphere_plate,
                                 vdw_force_feke_schowalter_sphere_sphere)
 
-__all__ = ["dlvo_pair_force", "dlvo_wall_force", "seed001_pair_force", "seed001_wall_force"]
+__all__ = ["dlvo_pair_force", "dlvo_wall_force", "agbangla_pair_force", "agbangla_wall_force"]
 
 
 def _force(p, model):
@@ -58,7 +58,7 @@ def dlvo_wall_force(p: DLVOParams, model: DLVOModel = DLVOModel()):
     return wall
 
 
-def _seed001(vdw, edl, hamaker, f_rep, kappa, f0, r_c, h_floor, vdw_range, vdw_floor):
+def _agbangla(vdw, edl, hamaker, f_rep, kappa, f0, r_c, h_floor, vdw_range, vdw_floor):
     vf = h_floor if vdw_floor is None else vdw_floor
 
     def force(h, ri):
@@ -73,19 +73,19 @@ def _seed001(vdw, edl, hamaker, f_rep, kappa, f0, r_c, h_floor, vdw_range, vdw_f
     return force
 
 
-def seed001_pair_force(hamaker, f_pp, kappa, f0=0.0, r_c=0.01, h_floor=1e-12, vdw_range=None,
+def agbangla_pair_force(hamaker, f_pp, kappa, f0=0.0, r_c=0.01, h_floor=1e-12, vdw_range=None,
                        vdw_floor=None):
-    """Seed 001 eqs (10), (11), (14) between equal spheres: Feke-Schowalter vdW, the
+    """Agbangla et al. (2014) eqs (10), (11), (14) between equal spheres: Feke-Schowalter vdW, the
     EDL form with prefactor eps psi^2 = ``f_pp`` (N), the non-overlap force (F0, r_c).
     ``vdw_range``: the attraction is cut beyond this gap; ``vdw_floor``: it saturates
     below this gap (default ``h_floor``)."""
-    f = _seed001(vdw_force_feke_schowalter_sphere_sphere, edl_force_seed001_sphere_sphere, hamaker, f_pp,
+    f = _agbangla(vdw_force_feke_schowalter_sphere_sphere, edl_force_agbangla_sphere_sphere, hamaker, f_pp,
                  kappa, f0, r_c, h_floor, vdw_range, vdw_floor)
     return lambda h, ri, rj: f(h, ri)
 
 
-def seed001_wall_force(hamaker, f_pw, kappa, f0=0.0, r_c=0.01, h_floor=1e-12, vdw_range=None,
+def agbangla_wall_force(hamaker, f_pw, kappa, f0=0.0, r_c=0.01, h_floor=1e-12, vdw_range=None,
                        vdw_floor=None):
-    """Seed 001 eqs (12), (13), (14) between a sphere and a wall (same options)."""
-    return _seed001(vdw_force_feke_schowalter_sphere_plate, edl_force_seed001_sphere_plate, hamaker, f_pw,
+    """Agbangla et al. (2014) eqs (12), (13), (14) between a sphere and a wall (same options)."""
+    return _agbangla(vdw_force_feke_schowalter_sphere_plate, edl_force_agbangla_sphere_plate, hamaker, f_pw,
                     kappa, f0, r_c, h_floor, vdw_range, vdw_floor)

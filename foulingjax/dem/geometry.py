@@ -1,12 +1,12 @@
-"""Geometries of the seeds as tuples of SDF walls (:mod:`foulingjax.dem.walls`).
+"""Geometries of the published scenes as tuples of SDF walls (:mod:`foulingjax.dem.walls`).
 
-* :func:`pore_seed001`: the pore of seed 001 (sec. 2.5): domain 40.32a x 24.96a x 10.24a,
+* :func:`pore_agbangla2014`: the pore of Agbangla et al. (2014) (sec. 2.5): domain 40.32a x 24.96a x 10.24a,
   periodic in y and z, obstacles leaving a pore of width 8a (pore/particle = 4);
-* :func:`throat_seed003`: the pore throat of seed 003 (Table 2): a channel 100 um wide and
+* :func:`throat_geometry`: the pore throat of Amir Hosseini & Tahmasebi (2023) (Table 2): a channel 100 um wide and
   40 um high, 300 um before the throat, a throat 10 um wide and 150 um long, 200 um after;
-* :func:`fcc_pack_seed002`: the 27-sphere pack of seed 002 (sec. 4.1, d = 1 cm, porosity
+* :func:`fcc_pack_barros`: the 27-sphere pack of Barros (MSc thesis) (sec. 4.1, d = 1 cm, porosity
   0.539) as fixed sphere obstacles inside its 3.2 cm square channel (5 cm long);
-* :func:`cylinder_seed004`: the cylindrical microchannel of seed 004 (R_cyl = 125 um).
+* :func:`cylinder_microchannel`: the cylindrical microchannel of the JKR microchannel study (R_cyl = 125 um).
 
 Each returns (walls, info) with info the domain extents and the quantities tests check.
 """
@@ -18,11 +18,11 @@ import numpy as np
 from . import darcy
 from .walls import Box, CylinderChannel, Plane, SphereObstacle
 
-__all__ = ["pore_seed001", "throat_seed003", "fcc_pack_seed002", "cylinder_seed004"]
+__all__ = ["pore_agbangla2014", "throat_geometry", "fcc_pack_barros", "cylinder_microchannel"]
 
 
-def pore_seed001(a=1.0, pore_start=20.16, pore_length=8.0, pore_over_particle=4.0):
-    """Seed 001 pore (lengths in units of the particle radius ``a``). One solid box,
+def pore_agbangla2014(a=1.0, pore_start=20.16, pore_length=8.0, pore_over_particle=4.0):
+    """Agbangla et al. (2014) pore (lengths in units of the particle radius ``a``). One solid box,
     periodic in y, fills y outside the pore [(W - w)/2, (W + w)/2] over
     x in [pore_start, pore_start + pore_length] (the obstacles' streamwise extent is not
     given in the text: our choice)."""
@@ -34,8 +34,8 @@ def pore_seed001(a=1.0, pore_start=20.16, pore_length=8.0, pore_over_particle=4.
     return walls, {"lengths": (L, W, D), "pore_width": w, "periodic": (False, True, True)}
 
 
-def throat_seed003(scale=1e-6):
-    """Seed 003 Table 2 (um, times ``scale``): x along the flow, channel y in [0, w_c],
+def throat_geometry(scale=1e-6):
+    """Amir Hosseini & Tahmasebi (2023) Table 2 (um, times ``scale``): x along the flow, channel y in [0, w_c],
     z in [0, h_c]; the throat is centred in y."""
     lb, la, wc, hc, wt, lt = 300.0, 200.0, 100.0, 40.0, 10.0, 150.0
     s = scale
@@ -49,13 +49,13 @@ def throat_seed003(scale=1e-6):
                    "throat": (x0, x1)}
 
 
-def fcc_pack_seed002(diameter=0.01, channel_length=0.05, pack_start=0.01):
-    """Seed 002 sphere pack in its square channel: 27 fixed spheres (the ABA layering
-    of :func:`foulingjax.dem.darcy.fcc_pack_seed002`) starting at x = pack_start, inside
+def fcc_pack_barros(diameter=0.01, channel_length=0.05, pack_start=0.01):
+    """Barros (MSc thesis) sphere pack in its square channel: 27 fixed spheres (the ABA layering
+    of :func:`foulingjax.dem.darcy.fcc_pack_barros`) starting at x = pack_start, inside
     four side walls of the 3.2 cm channel. The shifted middle layer puts three spheres
-    centred on each side wall (cut in half by it): the seed's figures are missing and the
-    layer arrangement is ours; the solid volume and hence the porosity are the seed's."""
-    centers, (lx, ly, lz) = darcy.fcc_pack_seed002(diameter)
+    centred on each side wall (cut in half by it): the paper's figures are missing and the
+    layer arrangement is ours; the solid volume and hence the porosity are the paper's."""
+    centers, (lx, ly, lz) = darcy.fcc_pack_barros(diameter)
     centers = centers + np.array([pack_start, 0.0, 0.0])
     walls = tuple(SphereObstacle(tuple(c), 0.5 * diameter) for c in centers)
     walls += (Plane((0, 0, 0), (0, 1, 0)), Plane((0, ly, 0), (0, -1, 0)),
@@ -65,6 +65,6 @@ def fcc_pack_seed002(diameter=0.01, channel_length=0.05, pack_start=0.01):
                    "porosity": eps, "centers": centers}
 
 
-def cylinder_seed004(radius=125e-6, length=2e-3, center=(0.0, 0.0)):
-    """Seed 004 cylindrical channel along x (R_cyl = 125 um, L = 2 mm)."""
+def cylinder_microchannel(radius=125e-6, length=2e-3, center=(0.0, 0.0)):
+    """The JKR microchannel study cylindrical channel along x (R_cyl = 125 um, L = 2 mm)."""
     return (CylinderChannel(radius, axis=0, center=center),), {"lengths": (length, 2 * radius, 2 * radius)}

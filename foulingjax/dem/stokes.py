@@ -1,49 +1,49 @@
-"""Stokes resistance of a fixed deposit by the force-coupling method (seed 001 sec. 2.1,
+"""Stokes resistance of a fixed deposit by the force-coupling method (Agbangla et al. (2014) sec. 2.1,
 eqs 2-3 at the monopole level, and the resistance problem of sec. 2.4, eqs 15-16).
 
 Why this module exists next to :mod:`foulingjax.dem.darcy`: the mesh-scale Darcy fluid
 lets the flow go round an attached particle at the cost of a potential-flow pressure
 force, so an attached particle costs ~12x less resistance there than in Stokes flow
-(measured in the pore scene; see its module docstring). Seed 001 computes its k/k0 with
+(measured in the pore scene; see its module docstring). Agbangla et al. (2014) computes its k/k0 with
 Stokes flow (FCM). This module solves that Stokes problem for a given deposit, so the
 pore scene can report the deposit's Stokes permeability beside the Darcy one and say
-how much of the gap to the seed's numbers is the fluid model and how much the deposit.
+how much of the gap to the paper's numbers is the fluid model and how much the deposit.
 
 Discretisation:
 - Fluid: incompressible Stokes, viscosity mu, on a staggered (MAC) grid, second order.
   - Streamwise x: inlet at x = 0 with a uniform velocity U (u = U, v = w = 0); outlet at
     x = X with du/dx = 0, dv/dx = dw/dx = 0, and p = 0 half a cell past it.
-  - Periodic in y and z, as in seed 001.
+  - Periodic in y and z, as in Agbangla et al. (2014).
   - Obstacles by penalisation: a Brinkman term alpha u with alpha = ``penalty`` mu / h^2
     on every velocity node inside a solid; a fluid node next to a solid one gets the
     wall friction mu / h (1/d - 1/h) of the wall at its true distance d (second order
     in a slit's width instead of first).
-  - The obstacles must not vary along z (seed 001's do not). Then a discrete Fourier
+  - The obstacles must not vary along z (Agbangla et al.'s do not). Then a discrete Fourier
     transform in z decouples the problem into one 2D (x, y) problem per z wavenumber,
     with the exact symbols of the MAC z-differences.
 - Solver: each 2D problem is a Hermitian saddle-point system. It is factorised once per
   geometry by SuperLU (:func:`scipy.sparse.linalg.splu`), after which a solve is a pair
   of triangular solves per mode.
   - Why SuperLU and not a JAX Krylov solver: a 3D Stokes-Brinkman solve by
-    FFT-preconditioned CG in JAX took 30 s (float32, session 12) and stalled.
+    FFT-preconditioned CG in JAX took 30 s (float32) and stalled.
   - The mode-wise factorisation takes seconds once, then ~0.1 s per solve.
 - Particles: FCM monopoles.
   - A particle's force is spread onto the grid with the Gaussian envelope of width
-    sigma = a / sqrt(pi) (seed 001 eq 3; Maxey and Patel), and its velocity is the same
+    sigma = a / sqrt(pi) (Agbangla et al. (2014) eq 3; Maxey and Patel), and its velocity is the same
     Gaussian average of the fluid velocity.
   - The discrete weights of each particle are normalised to sum to one, so the force
     put into the fluid is exactly the particle's.
-  - Dipoles (seed 001's second term) are left out: they improve the near field, and
+  - Dipoles (Agbangla et al.'s second term) are left out: they improve the near field, and
     their net force is zero. With them left out, the isolated sphere's drag at 4 cells
     per diameter is within ~10 % of 6 pi mu a U (tests/test_stokes.py).
-- Resistance problem (seed 001 sec. 2.4): the forces on the fixed particles are those
+- Resistance problem (Agbangla et al. (2014) sec. 2.4): the forces on the fixed particles are those
   that make their FCM velocities zero. The mobility matrix J L^-1 J^T is symmetric
   positive definite, so conjugate gradients solve it, one Stokes solve per iteration
-  (seed 001 iterates eqs 15-16 by penalty instead).
+  (Agbangla et al. (2014) iterates eqs 15-16 by penalty instead).
 
 Outputs:
 - the fluid velocity, pressure and pressure drop;
-- k/k0 at the fixed flow rate = dp0 / dp (seed 001 eq 17).
+- k/k0 at the fixed flow rate = dp0 / dp (Agbangla et al. (2014) eq 17).
 
 Not differentiable: this runs on the host (NumPy/SciPy). It is a diagnostic of a given
 deposit; the differentiable fluid of the coupled runs is the Darcy one.
@@ -61,7 +61,7 @@ __all__ = ["StokesChannel", "fcm_sigma"]
 
 
 def fcm_sigma(radius):
-    """Width of the FCM monopole envelope, sigma = a / sqrt(pi) (Maxey and Patel; seed 001
+    """Width of the FCM monopole envelope, sigma = a / sqrt(pi) (Maxey and Patel; Agbangla et al. (2014)
     eq 3): a force spread this way moves the fluid at the sphere with the Stokes
     mobility 1 / (6 pi mu a)."""
     return radius / math.sqrt(math.pi)
@@ -274,7 +274,7 @@ class StokesChannel:
         return np.stack([0.5 * (uf[1:] + uf[:-1]), 0.5 * (v + np.roll(v, 1, 1)), 0.5 * (w + np.roll(w, 1, 2))], -1)
 
     def resistance(self, centres, radius, inlet_velocity=1.0, tol=1e-6, maxiter=500, x0=None):
-        """Seed 001 sec. 2.4: forces on the fixed particles at ``centres`` (N x 3) that
+        """Agbangla et al. (2014) sec. 2.4: forces on the fixed particles at ``centres`` (N x 3) that
         hold them at rest in the flow. Returns (forces exerted on the fluid by the
         particles, N x 3; the pressure field; the velocity field; CG iterations).
         Conjugate gradients on the mobility matrix M = J L^-1 J^T / dV, from ``x0`` (N x 3
@@ -315,7 +315,7 @@ class StokesChannel:
         return F.reshape(-1, 3), sol[3], sol[:3], counter[0]
 
     def permeability_ratio(self, centres, radius, inlet_velocity=1.0, tol=1e-6):
-        """k/k0 at fixed flow rate (seed 001 eq 17): the pressure drop of the empty
+        """k/k0 at fixed flow rate (Agbangla et al. (2014) eq 17): the pressure drop of the empty
         geometry over that with the fixed particles held at rest."""
         dp0 = self.pressure_drop(self.solve(inlet_velocity=inlet_velocity)[3])
         _, p, _, _ = self.resistance(centres, radius, inlet_velocity, tol)

@@ -7,7 +7,7 @@ sphere of radius R at x then has the gap s - R and the overlap R - s, and its co
 point is x - R n. The engine evaluates every wall for every particle (walls are few);
 each (particle, wall) pair keeps its own tangential history.
 
-Geometry builders for the seeds' scenes are in :mod:`foulingjax.dem.geometry`.
+Geometry builders for the published scenes are in :mod:`foulingjax.dem.geometry`.
 """
 
 from __future__ import annotations
@@ -37,6 +37,16 @@ class Plane:
     normal: tuple
 
     def distance(self, x):
+        """Signed distance to the plane and the unit normal into the fluid.
+
+        Args:
+            x: points, shape (..., 3) (m or the run's length unit).
+
+        Returns:
+            (s, n): s (...,) the signed distance (positive in the fluid, negative in the
+            solid), n (..., 3) the unit normal pointing into the fluid at the closest
+            surface point.
+        """
         n = _vec(self.normal, x)
         n = n / jnp.sqrt(jnp.sum(n**2))
         s = jnp.sum((x - _vec(self.point, x)) * n, axis=-1)
@@ -46,7 +56,7 @@ class Plane:
 @dataclass(frozen=True)
 class Box:
     """Solid axis-aligned box obstacle between corners ``lo`` and ``hi`` (fluid
-    outside), e.g. the obstacles at the pore entrance of seed 001. ``periodic`` (a
+    outside), e.g. the obstacles at the pore entrance of Agbangla et al. (2014). ``periodic`` (a
     tuple of box lengths or None per axis) makes the obstacle seen through periodic
     images along those axes (minimum image)."""
 
@@ -55,6 +65,17 @@ class Box:
     periodic: tuple = (None, None, None)
 
     def distance(self, x):
+        """Signed distance to the box surface (minimum image along its periodic axes) and the
+        unit normal into the fluid.
+
+        Args:
+            x: points, shape (..., 3) (m or the run's length unit).
+
+        Returns:
+            (s, n): s (...,) the signed distance (positive in the fluid, negative in the
+            solid), n (..., 3) the unit normal pointing into the fluid at the closest
+            surface point.
+        """
         lo = _vec(self.lo, x)
         hi = _vec(self.hi, x)
         c = 0.5 * (lo + hi)
@@ -81,13 +102,23 @@ class Box:
 @dataclass(frozen=True)
 class CylinderChannel:
     """Inside of a circular channel of radius ``radius`` along ``axis`` (0, 1, 2)
-    through ``center`` (the two other coordinates): solid outside (seed 004)."""
+    through ``center`` (the two other coordinates): solid outside (the JKR microchannel study)."""
 
     radius: float
     axis: int = 0
     center: tuple = (0.0, 0.0)
 
     def distance(self, x):
+        """Signed distance to the channel wall (positive inside the channel) and the unit normal into the fluid.
+
+        Args:
+            x: points, shape (..., 3) (m or the run's length unit).
+
+        Returns:
+            (s, n): s (...,) the signed distance (positive in the fluid, negative in the
+            solid), n (..., 3) the unit normal pointing into the fluid at the closest
+            surface point.
+        """
         others = [i for i in range(3) if i != self.axis]
         c = _vec(self.center, x)
         rv = x[..., others] - c
@@ -101,12 +132,22 @@ class CylinderChannel:
 
 @dataclass(frozen=True)
 class SphereObstacle:
-    """A fixed solid sphere (collector grain, a sphere of the seed 002 pack)."""
+    """A fixed solid sphere (collector grain, a sphere of the Barros (MSc thesis) pack)."""
 
     center: tuple
     radius: float
 
     def distance(self, x):
+        """Signed distance to the sphere surface (positive outside the sphere) and the unit normal into the fluid.
+
+        Args:
+            x: points, shape (..., 3) (m or the run's length unit).
+
+        Returns:
+            (s, n): s (...,) the signed distance (positive in the fluid, negative in the
+            solid), n (..., 3) the unit normal pointing into the fluid at the closest
+            surface point.
+        """
         d = x - _vec(self.center, x)
         r, ok = _norm(d)
         s = jnp.where(ok[..., 0], r[..., 0], 0.0) - self.radius
@@ -115,7 +156,15 @@ class SphereObstacle:
 
 
 def wall_distances(walls, x):
-    """(s, n) for all walls: s (N, W), n (N, W, 3). With no walls, W = 0."""
+    """Signed distances and fluid-side normals of every wall at every point.
+
+    Args:
+        walls: sequence of W wall objects with a ``distance`` method.
+        x: points (N, 3).
+
+    Returns:
+        (s, n): s (N, W) and n (N, W, 3), as each wall's ``distance``. With no walls, W = 0.
+    """
     if not walls:
         return (jnp.zeros(x.shape[:-1] + (0,), x.dtype),
                 jnp.zeros(x.shape[:-1] + (0, 3), x.dtype))

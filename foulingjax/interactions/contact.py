@@ -14,21 +14,14 @@ import jax.numpy as jnp
 from jax import lax
 
 __all__ = [
-    "effective_radius", "effective_modulus", "effective_mass",
+    "effective_modulus", "effective_mass",
     "hooke_damping_from_restitution", "hooke_restitution", "hooke_contact_time",
-    "hooke_normal_force", "hooke_energy",
     "hertz_force", "hertz_energy",
     "jkr_critical_force", "jkr_equilibrium_radius", "jkr_critical_overlap",
-    "jkr_overlap_from_radius", "jkr_force_from_radius", "jkr_contact_radius",
+    "jkr_overlap_from_radius", "jkr_contact_radius",
     "jkr_force", "jkr_energy", "jkr_pull_off_force",
     "dmt_force", "dmt_pull_off_force", "tabor_parameter",
-    "tangential_spring",
-]
-
-
-def effective_radius(r1, r2):
-    """R1 R2 / (R1 + R2); pass r2 = jnp.inf for a plate."""
-    return 1.0 / (1.0 / r1 + 1.0 / r2)
+    ]
 
 
 def effective_modulus(e1, nu1, e2, nu2):
@@ -44,7 +37,7 @@ def effective_mass(m1, m2):
 # --------------------------------------------------------------------- Hooke -----
 
 def hooke_damping_from_restitution(restitution, stiffness, mass):
-    """Dashpot coefficient c of the linear spring-dashpot (seed 003 eq 4, seed 002
+    """Dashpot coefficient c of the linear spring-dashpot (Amir Hosseini & Tahmasebi (2023) eq 4, Barros (MSc thesis)
     table 5.1) giving the restitution coefficient e for a pair of effective mass m:
 
     c = 2 zeta sqrt(m k),  zeta = -ln e / sqrt(pi^2 + ln^2 e).
@@ -66,18 +59,6 @@ def hooke_contact_time(stiffness, damping, mass):
     return jnp.pi / jnp.sqrt(stiffness / mass - (damping / (2.0 * mass)) ** 2)
 
 
-def hooke_normal_force(delta, delta_dot, stiffness, damping):
-    """Linear spring-dashpot normal force (seed 003 eq 4): F = k delta + c d(delta)/dt
-    for delta > 0, 0 otherwise (delta_dot > 0 while approaching). The dashpot may pull
-    (F < 0) at the end of a collision; this is the plain Cundall-Strack law."""
-    return jnp.where(delta > 0, stiffness * delta + damping * delta_dot, 0.0)
-
-
-def hooke_energy(delta, stiffness):
-    """Elastic energy of the linear spring, k delta^2 / 2 for delta > 0."""
-    return jnp.where(delta > 0, 0.5 * stiffness * delta**2, 0.0)
-
-
 # --------------------------------------------------------------------- Hertz -----
 
 def hertz_force(delta, radius, modulus):
@@ -93,9 +74,9 @@ def hertz_energy(delta, radius, modulus):
 
 
 # ----------------------------------------------------------------------- JKR -----
-# Seed 004 eqs (6)-(10), in terms of x = sqrt(a / a0):
+# The JKR microchannel study eqs (6)-(10), in terms of x = sqrt(a / a0):
 #   F / F_C = 4 x^6 - 4 x^3,   delta / delta_C = 6^{1/3} (2 x^4 - (4/3) x).
-# gamma is the surface energy of seed 004 / seed 000 (F_C = 3 pi gamma R, i.e. the
+# gamma is the surface energy of the JKR microchannel study / Henry's perspective (F_C = 3 pi gamma R, i.e. the
 # work of adhesion W = 2 gamma), and the modulus is the effective E*.
 
 _C6 = 6.0 ** (1.0 / 3.0)
@@ -103,35 +84,28 @@ _X_MIN = 6.0 ** (-1.0 / 3.0)  # end of the stable branch: d(delta)/da = 0
 
 
 def jkr_critical_force(surface_energy, radius):
-    """F_C = 3 pi gamma R (seed 004 eq 7); the JKR pull-off force under load control
-    is -F_C (seed 000: F_ad = 3 pi gamma R1 R2 / (R1 + R2))."""
+    """F_C = 3 pi gamma R (the JKR microchannel study eq 7); the JKR pull-off force under load control
+    is -F_C (Henry's perspective: F_ad = 3 pi gamma R1 R2 / (R1 + R2))."""
     return 3.0 * jnp.pi * surface_energy * radius
 
 
 def jkr_equilibrium_radius(surface_energy, radius, modulus):
-    """Zero-load contact radius a0 = (9 pi gamma R^2 / E*)^{1/3} (seed 004 eq 10)."""
+    """Zero-load contact radius a0 = (9 pi gamma R^2 / E*)^{1/3} (the JKR microchannel study eq 10)."""
     return (9.0 * jnp.pi * surface_energy * radius**2 / modulus) ** (1.0 / 3.0)
 
 
 def jkr_critical_overlap(surface_energy, radius, modulus):
-    """delta_C = a0^2 / (2 6^{1/3} R) (seed 004 eq 9); contact breaks at -delta_C."""
+    """delta_C = a0^2 / (2 6^{1/3} R) (the JKR microchannel study eq 9); contact breaks at -delta_C."""
     a0 = jkr_equilibrium_radius(surface_energy, radius, modulus)
     return a0**2 / (2.0 * _C6 * radius)
 
 
 def jkr_overlap_from_radius(a, surface_energy, radius, modulus):
-    """delta(a) of seed 004 eq (8)."""
+    """delta(a) of the JKR microchannel study eq (8)."""
     a0 = jkr_equilibrium_radius(surface_energy, radius, modulus)
     dc = jkr_critical_overlap(surface_energy, radius, modulus)
     r = a / a0
     return dc * _C6 * (2.0 * r**2 - 4.0 / 3.0 * jnp.sqrt(r))
-
-
-def jkr_force_from_radius(a, surface_energy, radius, modulus):
-    """F(a) of seed 004 eq (6)."""
-    a0 = jkr_equilibrium_radius(surface_energy, radius, modulus)
-    r = a / a0
-    return jkr_critical_force(surface_energy, radius) * (4.0 * r**3 - 4.0 * r**1.5)
 
 
 def _jkr_x(delta, surface_energy, radius, modulus, iters=40):
@@ -167,7 +141,7 @@ def jkr_contact_radius(delta, surface_energy, radius, modulus):
 
 
 def jkr_force(delta, surface_energy, radius, modulus):
-    """JKR normal force as a function of overlap (seed 004 eqs 6-10), stable branch,
+    """JKR normal force as a function of overlap (the JKR microchannel study eqs 6-10), stable branch,
     positive = repulsive; 0 once the contact has broken (delta < -delta_C). Minimum
     -F_C at a/a0 = 2^{-2/3}. The loading/unloading hysteresis (contact forms at
     delta = 0 on approach, breaks at -delta_C on separation) belongs to the DEM pair
@@ -196,42 +170,22 @@ def jkr_pull_off_force(surface_energy, radius):
 
 
 def dmt_force(delta, surface_energy, radius, modulus):
-    """DMT normal force: Hertz minus the constant adhesion 4 pi gamma R (seed 000),
+    """DMT normal force: Hertz minus the constant adhesion 4 pi gamma R (Henry's perspective),
     for delta >= 0."""
     return hertz_force(delta, radius, modulus) - 4.0 * jnp.pi * surface_energy * radius
 
 
 def dmt_pull_off_force(surface_energy, radius):
-    """DMT pull-off force 4 pi gamma R1 R2 / (R1 + R2) (seed 000) = 2 pi W R."""
+    """DMT pull-off force 4 pi gamma R1 R2 / (R1 + R2) (Henry's perspective) = 2 pi W R."""
     return 4.0 * jnp.pi * surface_energy * radius
 
 
 def tabor_parameter(radius, work_of_adhesion, modulus, z0=0.169e-9):
-    """Tabor parameter mu_T = (R dgamma^2 / (E^2 z0^3))^{1/3} (seed 000, adhesion slide;
+    """Tabor parameter mu_T = (R dgamma^2 / (E^2 z0^3))^{1/3} (Henry's perspective, adhesion slide;
     dgamma the work of adhesion, E the effective modulus). JKR applies for mu_T >> 1
     (soft, large), DMT for mu_T <~ 1 (hard, small)."""
     return (radius * work_of_adhesion**2 / (modulus**2 * z0**3)) ** (1.0 / 3.0)
 
 
 # ---------------------------------------------------------------- tangential -----
-
-def tangential_spring(xi, v_t, dt, stiffness, damping, friction, normal_force):
-    """One update of the Coulomb-limited tangential spring with history (seed 003 eq 5,
-    Cundall & Strack 1979).
-
-    xi: accumulated tangential displacement (vector, m), v_t: tangential relative
-    velocity (vector, m/s). Trial force F = -k_t xi' - alpha_t v_t with xi' = xi + v_t dt;
-    if |F| > mu |F_n| the force is limited to mu |F_n| along F (sliding) and the spring
-    is reset so that k_t |xi'| matches the limited force. Returns (xi', F_t).
-    """
-    xi_new = xi + v_t * dt
-    f_trial = -stiffness * xi_new - damping * v_t
-    norm2 = jnp.sum(f_trial**2, axis=-1, keepdims=True)
-    norm = jnp.sqrt(jnp.where(norm2 > 0, norm2, 1.0))
-    limit = friction * jnp.abs(normal_force)
-    limit = jnp.asarray(limit)[..., None] if jnp.ndim(limit) == jnp.ndim(norm) - 1 else limit
-    slide = norm > limit
-    f = jnp.where(slide, f_trial * (limit / norm), f_trial)
-    xi_slide = -(f + damping * v_t) / stiffness
-    return jnp.where(slide, xi_slide, xi_new), f
 

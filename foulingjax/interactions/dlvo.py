@@ -52,8 +52,7 @@ from . import vdw as _vdw
 __all__ = [
     "DLVOParams", "DLVOModel", "VDW_LAWS", "EDL_LAWS", "GEOMETRIES",
     "vdw_energy", "edl_energy", "born_energy", "dlvo_energy", "dlvo_components",
-    "Barrier", "find_barrier", "dlvo_force",
-]
+    "Barrier", "find_barrier", ]
 
 VDW_LAWS = ("hamaker", "gregory", "czarnecki", "gregory-czarnecki", "gregory-1981")
 EDL_LAWS = ("lsa", "hhf", "bell", "bell-ohshima")
@@ -63,12 +62,18 @@ GEOMETRIES = ("sphere-plate", "sphere-sphere")
 class DLVOParams(NamedTuple):
     """Physical parameters, SI units.
 
-    radius: particle radius, m. hamaker: Hamaker constant A_132, J.
-    zeta_particle, zeta_surface: surface (zeta) potentials, V (for sphere-sphere,
-    ``zeta_surface`` is the second sphere's). ionic_strength: mol/m^3 (= mM).
-    valence: z of the symmetric electrolyte. temperature: K. permittivity: relative
-    permittivity of the medium. retardation_wavelength: m. radius2: second sphere
-    radius for sphere-sphere (None -> equal to ``radius``).
+    Attributes:
+        radius: particle radius, m.
+        hamaker: Hamaker constant A_132, J.
+        zeta_particle: surface (zeta) potential of the particle, V.
+        zeta_surface: surface (zeta) potential of the collector, V (for sphere-sphere,
+            the second sphere's).
+        ionic_strength: ionic strength, mol/m^3 (= mM).
+        valence: z of the symmetric electrolyte.
+        temperature: temperature, K.
+        permittivity: relative permittivity of the medium.
+        retardation_wavelength: retardation wavelength of the van der Waals law, m.
+        radius2: second sphere radius for sphere-sphere, m (None -> equal to ``radius``).
     """
 
     radius: Any
@@ -84,18 +89,23 @@ class DLVOParams(NamedTuple):
 
     @property
     def debye_length(self):
+        """Debye screening length kappa^-1 (m) from the ionic strength, temperature and
+        permittivity (:func:`foulingjax.constants.debye_length`)."""
         return debye_length(self.ionic_strength, self.temperature, self.permittivity)
 
     @property
     def kappa(self):
+        """Inverse Debye length kappa (1/m)."""
         return 1.0 / self.debye_length
 
     @property
     def kT(self):
+        """Thermal energy k_B T (J) at ``temperature``."""
         return thermal_energy(self.temperature)
 
     @property
     def second_radius(self):
+        """Radius of the second sphere (m) for sphere-sphere: ``radius2``, or ``radius`` when that is None."""
         return self.radius if self.radius2 is None else self.radius2
 
 
@@ -118,7 +128,7 @@ class DLVOModel:
         if self.edl not in EDL_LAWS:
             raise ValueError(f"edl law must be one of {', '.join(EDL_LAWS)}; got {self.edl!r}")
         if self.geometry == "sphere-sphere" and self.vdw in ("czarnecki", "gregory-czarnecki", "gregory-1981"):
-            raise ValueError(f"vdw law {self.vdw!r} exists for sphere-plate only (seed 000); "
+            raise ValueError(f"vdw law {self.vdw!r} exists for sphere-plate only (Henry's perspective); "
                              "use hamaker or gregory for sphere-sphere")
         if not (self.h_floor > 0):
             raise ValueError(f"h_floor must be > 0 m; got {self.h_floor}")
@@ -134,7 +144,7 @@ def vdw_energy(h, p: DLVOParams, model: DLVOModel):
         if model.vdw == "gregory":
             return _vdw.vdw_gregory_sphere_plate(h, p.radius, p.hamaker, lam, h_floor=f)
         if model.vdw == "gregory-1981":
-            return _vdw.vdw_gregory_sphere_plate(h, p.radius, p.hamaker, lam, seed_term=False, h_floor=f)
+            return _vdw.vdw_gregory_sphere_plate(h, p.radius, p.hamaker, lam, perspective_term=False, h_floor=f)
         if model.vdw == "czarnecki":
             return _vdw.vdw_czarnecki_sphere_plate(h, p.radius, p.hamaker, lam, h_floor=f)
         return _vdw.vdw_gregory_czarnecki_sphere_plate(h, p.radius, p.hamaker, lam, h_floor=f)
@@ -187,16 +197,20 @@ def dlvo_energy(h, p: DLVOParams, model: DLVOModel = DLVOModel()):
     return vdw_energy(h, p, model) + edl_energy(h, p, model) + born_energy(h, p, model)
 
 
-def dlvo_force(h, p: DLVOParams, model: DLVOModel = DLVOModel()):
-    """Total normal force F = -dU/dh in N (positive = repulsive), by autodiff; works
-    elementwise on arrays of h."""
-    h = jnp.asarray(h)
-    g = jax.grad(lambda x: dlvo_energy(x, p, model))
-    return -jnp.vectorize(g)(h)
-
-
 class Barrier(NamedTuple):
-    """Energies in J, locations in m."""
+    """Result of :func:`find_barrier`: energies in J, locations (surface gaps) in m.
+
+    Attributes:
+        barrier: barrier height E_b (J); 0 when there is no barrier.
+        barrier_h: gap of the barrier maximum (m); the start of the search when there is none.
+        has_barrier: bool, a positive maximum exists short of the end of the scan.
+        barrier_at_contact: bool, the maximum is at the start of the search (repulsive down to contact).
+        secondary_min: depth U of the secondary minimum (J, negative); 0 when there is none.
+        secondary_min_h: gap of the secondary minimum (m).
+        has_secondary_min: bool, an interior minimum with U < 0 lies beyond the barrier.
+        energy_at_contact: U at the start of the search (J): at z0, or the primary
+            minimum with Born repulsion on.
+    """
 
     barrier: Any
     barrier_h: Any

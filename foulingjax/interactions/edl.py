@@ -16,9 +16,9 @@ hhf               Hogg-Healy-Fuerstenau, constant potential: |psi| <~ 50-60 mV, 
                   >~ 5, Derjaguin (h << R); attractive near contact for unequal
                   potentials
 bell              Bell, Levine & McCartney (1970): all separations (no Derjaguin
-                  assumption), small potentials, kappa R_i >= 5 (seed 000)
+                  assumption), small potentials, kappa R_i >= 5 (Henry's perspective)
 bell-ohshima      Bell with each reduced potential replaced by Ohshima's effective
-                  potential Y (seed 000): lifts the small-potential restriction
+                  potential Y (Henry's perspective): lifts the small-potential restriction
 ================  =================================================================
 """
 
@@ -36,7 +36,7 @@ __all__ = [
     "edl_lsa_sphere_plate", "edl_lsa_sphere_sphere",
     "edl_hhf_sphere_plate", "edl_hhf_sphere_sphere",
     "edl_bell_sphere_sphere", "edl_bell_sphere_plate",
-    "edl_force_seed001_sphere_sphere", "edl_force_seed001_sphere_plate",
+    "edl_force_agbangla_sphere_sphere", "edl_force_agbangla_sphere_plate",
 ]
 
 
@@ -125,7 +125,7 @@ def _bell(prefactor, lam, gam, y1, y2, temperature, valence, permittivity):
 def edl_bell_sphere_sphere(h, radius1, radius2, zeta1, zeta2, kappa, valence=1.0,
                            temperature=ROOM_TEMPERATURE, permittivity=WATER_PERMITTIVITY,
                            ohshima=False, h_floor=CONTACT_DISTANCE):
-    """Bell, Levine and McCartney (1970) sphere-sphere EDL energy as written in seed 000
+    """Bell, Levine and McCartney (1970) sphere-sphere EDL energy as written in Henry's perspective
     (EDL formulae slide), r = h + R1 + R2 the centre distance:
 
     U = 2 pi eps (k_B T / z e)^2 R1 R2 (r - R1)(r - R2) / (r [(R1 + R2) r - R1^2 - R2^2])
@@ -134,8 +134,8 @@ def edl_bell_sphere_sphere(h, radius1, radius2, zeta1, zeta2, kappa, valence=1.0
     Lambda = sqrt(R1 (r-R1) / (R2 (r-R2))) + sqrt(R2 (r-R2) / (R1 (r-R1))),
     Gamma = sqrt(R1 R2 / ((r-R1)(r-R2))) exp(kappa (R1 + R2 - r)).
 
-    The prefactor (k_B T/(z e))^2 is used for any valence (DESIGN.md). With
-    ``ohshima=True`` each Phi_i is replaced by Ohshima's Y(Phi_i, kappa R_i) (seed 000,
+    The prefactor (k_B T/(z e))^2 is used for any valence. With
+    ``ohshima=True`` each Phi_i is replaced by Ohshima's Y(Phi_i, kappa R_i) (Henry's perspective,
     "lift of the small potential approximation"). Reduces to HHF for h << R and to
     LSA at small potentials and kappa h >> 1.
     """
@@ -163,7 +163,7 @@ def edl_bell_sphere_sphere(h, radius1, radius2, zeta1, zeta2, kappa, valence=1.0
 def edl_bell_sphere_plate(h, radius, zeta_particle, zeta_surface, kappa, valence=1.0,
                           temperature=ROOM_TEMPERATURE, permittivity=WATER_PERMITTIVITY,
                           ohshima=False, h_floor=CONTACT_DISTANCE):
-    """Bell et al. sphere-plate EDL energy (seed 000): the closed-form limit R2 -> inf of
+    """Bell et al. sphere-plate EDL energy (Henry's perspective): the closed-form limit R2 -> inf of
     :func:`edl_bell_sphere_sphere`,
 
     prefactor -> R (h + R) / (h + 2R), Lambda -> sqrt(R/(h+R)) + sqrt((h+R)/R),
@@ -188,15 +188,15 @@ def edl_bell_sphere_plate(h, radius, zeta_particle, zeta_surface, kappa, valence
     return _bell(pref, lam, gam, y1, y2, temperature, valence, permittivity)
 
 
-def edl_force_seed001_sphere_sphere(h, radius, zeta, kappa, permittivity=WATER_PERMITTIVITY,
+def edl_force_agbangla_sphere_sphere(h, radius, zeta, kappa, permittivity=WATER_PERMITTIVITY,
                                     h_floor=CONTACT_DISTANCE):
-    """Repulsive EDL force between equal spheres, seed 001 eq (11) (Feke and Schowalter):
+    """Repulsive EDL force between equal spheres, Agbangla et al. (2014) eq (11) (Feke and Schowalter):
 
     F = 4 pi eps psi^2 kappa a e^{-kz} (1 - e^{-kz}) / (1 - e^{-2kz})
       = 4 pi eps psi^2 kappa a / (1 + e^{kz}).
 
     Note: this is exactly twice -dU/dh of HHF for equal spheres at equal potentials
-    (2 pi eps a psi^2 kappa / (1 + e^{kh})); seed 001 scales the prefactor
+    (2 pi eps a psi^2 kappa / (1 + e^{kh})); Agbangla et al. (2014) scales the prefactor
     eps psi^2 as a free parameter F_pp, which absorbs the factor.
     """
     h = clamp_gap(h, h_floor)
@@ -204,9 +204,9 @@ def edl_force_seed001_sphere_sphere(h, radius, zeta, kappa, permittivity=WATER_P
     return 4.0 * jnp.pi * eps * zeta**2 * kappa * radius / (1.0 + jnp.exp(kappa * h))
 
 
-def edl_force_seed001_sphere_plate(h, radius, zeta, kappa, permittivity=WATER_PERMITTIVITY,
+def edl_force_agbangla_sphere_plate(h, radius, zeta, kappa, permittivity=WATER_PERMITTIVITY,
                                    h_floor=CONTACT_DISTANCE):
-    """Repulsive sphere-wall EDL force, seed 001 eq (13):
+    """Repulsive sphere-wall EDL force, Agbangla et al. (2014) eq (13):
     F = 8 pi eps psi^2 kappa a / (1 + e^{kz}) (twice the HHF sphere-plate value at
     equal potentials, as for eq 11)."""
     h = clamp_gap(h, h_floor)

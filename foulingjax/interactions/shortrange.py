@@ -3,7 +3,7 @@
 The DLVO laws are continued flat below z0 (:func:`foulingjax.constants.clamp_gap`);
 what keeps surfaces apart at such gaps is one of:
 
-* the non-overlap force of seed 001 eq (14) (Drazer et al.), a numerical device used
+* the non-overlap force of Agbangla et al. (2014) eq (14) (Drazer et al.), a numerical device used
   in force-coupling / Stokesian simulations;
 * Born repulsion (overlap of electron clouds), from a 1/r^12 pair potential;
 * contact mechanics (:mod:`foulingjax.interactions.contact`) once surfaces overlap.
@@ -30,7 +30,7 @@ __all__ = [
 
 
 def nonoverlap_force(h, radius, f0, r_c, h_floor=SHORT_RANGE_FLOOR):
-    """Non-overlap force of seed 001 eq (14) (Drazer et al.):
+    """Non-overlap force of Agbangla et al. (2014) eq (14) (Drazer et al.):
 
     F = F0 exp(-z / r_c) / (1 - exp(-z / r_c)),   z = h / a the gap normalised by the
     particle radius a, r_c the (normalised) interaction distance, F0 a force scale.

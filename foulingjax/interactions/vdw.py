@@ -21,7 +21,7 @@ hamaker                sphere-plate, sphere-sphere  non-retarded, all h (exact f
                                                     pairwise-additive model); over-estimates
                                                     the attraction for h >~ 5 nm
 gregory                sphere-plate, sphere-sphere  retarded, h << R, h < lambda/2pi; the
-                                                    sphere-plate form carries seed 000's extra
+                                                    sphere-plate form carries Henry's extra
                                                     term (large for R <~ 100 nm at h ~ 50 nm)
 gregory-1981           sphere-plate                 textbook Gregory (1981), no seed term
 czarnecki              sphere-plate                 retarded, large h (h >= lambda/2pi)
@@ -46,7 +46,7 @@ __all__ = [
     "gregory_czarnecki_switch",
     "vdw_force_feke_schowalter_sphere_sphere",
     "vdw_force_feke_schowalter_sphere_plate",
-    "vdw_force_hamaker_seed003",
+    "vdw_force_hamaker_as_printed",
     "vdw_force_hamaker_derjaguin_sphere_sphere",
 ]
 
@@ -56,7 +56,7 @@ def vdw_hamaker_sphere_plate(h, radius, hamaker, h_floor=CONTACT_DISTANCE):
 
     U = -(A/6) [R/h + R/(h + 2R) + ln(h / (h + 2R))]
 
-    Reduces to the Derjaguin limit -A R / (6 h) for h << R (seed 000, vdW slide, with
+    Reduces to the Derjaguin limit -A R / (6 h) for h << R (Henry's perspective, vdW slide, with
     lambda -> inf). Exact limit of :func:`vdw_hamaker_sphere_sphere` as R2 -> inf.
     """
     h = clamp_gap(h, h_floor)
@@ -85,27 +85,27 @@ def vdw_hamaker_sphere_sphere(h, radius1, radius2, hamaker, h_floor=CONTACT_DIST
 
 
 def vdw_gregory_sphere_plate(h, radius, hamaker, lam=RETARDATION_WAVELENGTH,
-                             seed_term=True, h_floor=CONTACT_DISTANCE):
-    """Retarded sphere-plate energy after Gregory (1981), as written in seed 000
+                             perspective_term=True, h_floor=CONTACT_DISTANCE):
+    """Retarded sphere-plate energy after Gregory (1981), as written in Henry's perspective
     (vdW formulae slide, branch h < lambda/2pi):
 
     U = -(A R / 6h) / (1 + 14 h/lambda + 5 pi h^3 / (4.9 lambda R^2))
 
-    The last term of the denominator is in seed 000 (and in Code_Saturne) but not in
-    Gregory's paper; it is kept by default (DESIGN.md) and dropped with
-    ``seed_term=False``, which gives textbook Gregory (1981) -A R/(6h)/(1 + 14h/lambda).
+    The last term of the denominator is in Henry's perspective (and in Code_Saturne) but not in
+    Gregory's paper; it is kept by default and dropped with
+    ``perspective_term=False``, which gives textbook Gregory (1981) -A R/(6h)/(1 + 14h/lambda).
     It is negligible for h << R (relative size 0.36 h^3/(lambda R^2) vs 14 h/lambda).
     """
     h = clamp_gap(h, h_floor)
     denom = 1.0 + 14.0 * h / lam
-    if seed_term:
+    if perspective_term:
         denom = denom + (5.0 * jnp.pi / 4.9) * (h / radius) ** 2 * (h / lam)
     return -(hamaker / 6.0) * (radius / h) / denom
 
 
 def vdw_gregory_sphere_sphere(h, radius1, radius2, hamaker, lam=RETARDATION_WAVELENGTH,
                               h_floor=CONTACT_DISTANCE):
-    """Retarded sphere-sphere energy after Gregory (1981), seed 000 (vdW formulae slide,
+    """Retarded sphere-sphere energy after Gregory (1981), Henry's perspective (vdW formulae slide,
     sphere-asperity form):
 
     U = -A R1 R2 / (6 h (R1 + R2)) * (1 - (5.32 h / lambda) ln(1 + lambda / (5.32 h)))
@@ -124,7 +124,7 @@ def vdw_gregory_sphere_sphere(h, radius1, radius2, hamaker, lam=RETARDATION_WAVE
 def vdw_czarnecki_sphere_plate(h, radius, hamaker, lam=RETARDATION_WAVELENGTH,
                                h_floor=CONTACT_DISTANCE):
     """Retarded sphere-plate energy at large separation (Czarnecki), exactly as written
-    in seed 000 (vdW formulae slide, branch h >= lambda/2pi):
+    in Henry's perspective (vdW formulae slide, branch h >= lambda/2pi):
 
     U = A (2.45 lambda / 60 pi) [(h - R)/h^2 - (h + 3R)/(h + 2R)^2]
       - A (2.17 lambda^2 / 720 pi^2) [(h - 2R)/h^3 - (h + 4R)/(h + 2R)^3]
@@ -150,13 +150,13 @@ def vdw_czarnecki_sphere_plate(h, radius, hamaker, lam=RETARDATION_WAVELENGTH,
 
 
 def gregory_czarnecki_switch(lam=RETARDATION_WAVELENGTH):
-    """Switching gap of the combined law, h_s = lambda / (2 pi) (seed 000)."""
+    """Switching gap of the combined law, h_s = lambda / (2 pi) (Henry's perspective)."""
     return lam / (2.0 * jnp.pi)
 
 
 def vdw_gregory_czarnecki_sphere_plate(h, radius, hamaker, lam=RETARDATION_WAVELENGTH,
                                        matched=True, h_floor=CONTACT_DISTANCE):
-    """Combined retarded sphere-plate law of seed 000: Gregory for h < lambda/2pi,
+    """Combined retarded sphere-plate law of Henry's perspective: Gregory for h < lambda/2pi,
     Czarnecki for h >= lambda/2pi.
 
     The two branches as written do not meet at h_s = lambda/2pi. With ``matched=True``
@@ -189,7 +189,7 @@ def vdw_gregory_czarnecki_sphere_plate(h, radius, hamaker, lam=RETARDATION_WAVEL
 # ---------------------------------------------------------------------------------
 
 def vdw_force_feke_schowalter_sphere_sphere(h, radius, hamaker, h_floor=CONTACT_DISTANCE):
-    """Van der Waals force between two equal spheres of radius a, seed 001 eq (10)
+    """Van der Waals force between two equal spheres of radius a, Agbangla et al. (2014) eq (10)
     (Feke and Schowalter):
 
     F = (4A / 3a) (z/a + 2) (1/(b1 b2) - (1/b1^2 + 1/b2^2)/2),
@@ -207,7 +207,7 @@ def vdw_force_feke_schowalter_sphere_sphere(h, radius, hamaker, h_floor=CONTACT_
 
 
 def vdw_force_feke_schowalter_sphere_plate(h, radius, hamaker, h_floor=CONTACT_DISTANCE):
-    """Sphere-wall van der Waals force, seed 001 eq (12) (eq 10 with one radius
+    """Sphere-wall van der Waals force, Agbangla et al. (2014) eq (12) (eq 10 with one radius
     infinite):
 
     F = (A / 3a) (1/(b11 b22) - (1/b11^2 + 1/b22^2)/2),  b11 = z/a, b22 = z/a + 2.
@@ -220,8 +220,8 @@ def vdw_force_feke_schowalter_sphere_plate(h, radius, hamaker, h_floor=CONTACT_D
     return (hamaker / (3.0 * radius)) * (-2.0 / (s * (s + 2.0)) ** 2)
 
 
-def vdw_force_hamaker_seed003(h, radius_i, radius_j, hamaker, h_floor=CONTACT_DISTANCE):
-    """Hamaker sphere-sphere force exactly as printed in seed 003 eq (6):
+def vdw_force_hamaker_as_printed(h, radius_i, radius_j, hamaker, h_floor=CONTACT_DISTANCE):
+    """Hamaker sphere-sphere force exactly as printed in Amir Hosseini & Tahmasebi (2023) eq (6):
 
     f = -A r_i r_j / (6 H^2 (r_i + r_j)^2)
 
@@ -238,6 +238,6 @@ def vdw_force_hamaker_derjaguin_sphere_sphere(h, radius1, radius2, hamaker,
                                               h_floor=CONTACT_DISTANCE):
     """Derjaguin-limit Hamaker force between spheres, -dU/dh of
     U = -A R1 R2 / (6 h (R1 + R2)):  F = -A R1 R2 / (6 h^2 (R1 + R2)) (the
-    dimensionally consistent form of seed 003 eq 6)."""
+    dimensionally consistent form of Amir Hosseini & Tahmasebi (2023) eq 6)."""
     h = clamp_gap(h, h_floor)
     return -hamaker * radius1 * radius2 / (6.0 * h**2 * (radius1 + radius2))

@@ -4,7 +4,7 @@ attachment efficiency and breakthrough plateau per ionic strength.
 Model level (the least the observable needs): transport by the Tufenkji-Elimelech
 correlation for eta_0 (favourable, no fitted parameter; a trajectory model in the Happel
 cell is not needed for a clean-bed plateau), attachment by the energy balance on a rough
-collector (seed 000: alpha = E_rough[exp(-E_b/kT)], exact count marginalisation), the
+collector (Henry's perspective: alpha = E_rough[exp(-E_b/kT)], exact count marginalisation), the
 plateau by clean-bed filtration C/C0 = exp(-(3/2)(1 - f) L alpha eta_0 / d_c).
 
 Built-in default: 1.1 um carboxylate latex (1055 kg/m^3) in 510 um glass beads, porosity
@@ -26,7 +26,8 @@ import jax
 
 from ..constants import to_kT
 from ..deposition import column_c_c0, log_attachment_efficiency_rough, tufenkji_elimelech_eta0
-from ..interactions.dlvo import DLVOModel, DLVOParams, find_barrier
+from ..declare import param, validate
+from ..interactions.dlvo import EDL_LAWS, VDW_LAWS, DLVOModel, DLVOParams, find_barrier
 from ..roughness import Roughness, make_draws, mean_asperity_count, poisson_cap
 
 __all__ = ["ColumnScene", "run_column", "attachment_curve", "MEASURED_ZETAS_GLASS"]
@@ -37,48 +38,79 @@ MEASURED_ZETAS_GLASS = {6.0: (-64.0, -70.0), 20.0: (-50.0, -51.0), 50.0: (-40.0,
 
 @dataclass(frozen=True)
 class ColumnScene:
-    colloid_diameter: float = 1.1e-6      # m
-    collector_diameter: float = 5.1e-4    # m
-    porosity: float = 0.375
-    velocity: float = 4.0                 # pore velocity, m/day
-    ionic_strength: tuple = (6.0, 20.0, 50.0)  # mM
-    zeta_colloid: tuple | None = None     # mV, one per ionic strength (None: measured table)
-    zeta_collector: tuple | None = None   # mV
-    hamaker: float = 7.17e-21             # J
-    length: float = 0.20                  # m
-    particle_density: float = 1055.0      # kg/m^3
-    fluid_density: float = 998.0          # kg/m^3
-    viscosity: float = 9.8e-4             # Pa s
-    temperature: float = 298.2            # K
-    asperity_radius: float | None = 30e-9  # m (None: smooth)
-    coverage: float | None = 0.03
-    vdw: str = "gregory"
-    edl: str = "hhf"
-    realizations: int = 8                 # draws per asperity count
-    n_window: int = 80                    # asperity counts marginalised
-    points: int = 160                     # separations per barrier scan
-    seed: int = 0
+    """Conditions of the packed-bed column scene (defaults: the Li et al. (2004)
+    glass-bead columns, module docstring).
+
+    Attributes:
+        colloid_diameter: colloid diameter d_p, m.
+        collector_diameter: collector (glass bead) diameter d_c, m.
+        porosity: bed porosity f, in (0, 1).
+        velocity: pore (interstitial) velocity, m/day.
+        ionic_strength: ionic strengths of the runs, mM (= mol/m^3).
+        zeta_colloid: colloid zeta potentials, mV, one value or one per ionic strength
+            (None: the measured table :data:`MEASURED_ZETAS_GLASS`).
+        zeta_collector: collector zeta potentials, mV, as ``zeta_colloid``.
+        hamaker: Hamaker constant colloid-water-collector, J.
+        length: column length L, m.
+        particle_density: colloid density, kg/m^3.
+        fluid_density: water density, kg/m^3.
+        viscosity: dynamic viscosity, Pa s.
+        temperature: temperature, K.
+        asperity_radius: asperity radius of the rough collector, m (None: smooth only).
+        coverage: asperity coverage S_cov in [0, 1) (None together with ``asperity_radius``).
+        vdw: van der Waals law (:data:`foulingjax.interactions.dlvo.VDW_LAWS`).
+        edl: double-layer law (:data:`foulingjax.interactions.dlvo.EDL_LAWS`).
+        realizations: surface draws per asperity count.
+        n_window: number of asperity counts marginalised.
+        points: separations per barrier scan.
+        seed: PRNG seed of the surface draws.
+    """
+
+    colloid_diameter: float = param(1.1e-6, unit="m", range="(0, 1e-3]", help="colloid diameter")
+    collector_diameter: float = param(5.1e-4, unit="m", range="(0, 0.1]", help="collector diameter")
+    porosity: float = param(0.375, range="(0, 1)", help="bed porosity")
+    velocity: float = param(4.0, unit="m/day", range="(0, 1e4]", help="pore velocity")
+    ionic_strength: tuple = param((6.0, 20.0, 50.0), unit="mM", range="(0, 1000]", help="ionic strength")
+    zeta_colloid: tuple | None = param(None, unit="mV", range="[-300, 300]",
+                                       help="colloid zeta, one or one per ionic strength; None: the measured table")
+    zeta_collector: tuple | None = param(None, unit="mV", range="[-300, 300]",
+                                         help="collector zeta, one or one per ionic strength")
+    hamaker: float = param(7.17e-21, unit="J", range="(0, 1e-18]", help="Hamaker constant")
+    length: float = param(0.20, unit="m", range="(0, 100]", help="column length")
+    particle_density: float = param(1055.0, unit="kg/m^3", range="(0, 1e5]", help="colloid density")
+    fluid_density: float = param(998.0, unit="kg/m^3", range="(0, 1e5]", help="water density")
+    viscosity: float = param(9.8e-4, unit="Pa s", range="(0, 10]", help="water viscosity")
+    temperature: float = param(298.2, unit="K", range="(0, 1000]", help="temperature")
+    asperity_radius: float | None = param(30e-9, unit="m", range="(0, 1e-5]",
+                                          help="collector asperity radius (None or --smooth: smooth)")
+    coverage: float | None = param(0.03, range="[0, 1)", help="asperity coverage, fraction")
+    vdw: str = param("gregory", choices=VDW_LAWS, help="van der Waals law")
+    edl: str = param("hhf", choices=EDL_LAWS, help="double-layer law")
+    realizations: int = param(8, range="[1, 100000]", static=True, help="surface draws per asperity count")
+    n_window: int = param(80, range="[1, 10000]", static=True, cli=False, help="asperity counts marginalised")
+    points: int = param(160, range="[10, 100000]", static=True, cli=False, help="separations per barrier scan")
+    seed: int = param(0, range="[0, 4294967295]", static=True, help="random seed of the surface draws")
 
     def validate(self):
-        def pos(name):
-            v = getattr(self, name)
-            if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
-                raise ValueError(f"{name} must be a positive number; got {v}")
+        """Check the conditions before any computation.
 
-        for n in ("colloid_diameter", "collector_diameter", "velocity", "hamaker", "length",
-                  "particle_density", "fluid_density", "viscosity", "temperature"):
-            pos(n)
-        if not (0.0 < self.porosity < 1.0):
-            raise ValueError(f"porosity must be in (0, 1); got {self.porosity}")
-        if not self.ionic_strength or any(not (0 < i <= 1000) for i in self.ionic_strength):
-            raise ValueError(f"ionic_strength must be values in (0, 1000] mM; got {self.ionic_strength}")
+        Returns:
+            The scene itself, unchanged.
+
+        Raises:
+            ValueError: on a non-positive or non-finite dimensional input, a porosity
+                outside (0, 1), an ionic strength outside (0, 1000] mM, zeta potentials of
+                the wrong count or outside [-300, 300] mV, an ionic strength without
+                measured zeta potentials when these are not given, an asperity radius
+                without a coverage (or the reverse), a coverage outside [0, 1) or an
+                unknown vdW/EDL law.
+        """
+        validate(self)
         for n in ("zeta_colloid", "zeta_collector"):
             z = getattr(self, n)
             if z is not None and len(z) not in (1, len(self.ionic_strength)):
                 raise ValueError(f"{n} must have one value or one per ionic strength "
                                  f"({len(self.ionic_strength)}); got {len(z)}")
-            if z is not None and any(not (-300 <= v <= 300) for v in z):
-                raise ValueError(f"{n} must be in [-300, 300] mV; got {z}")
         if (self.zeta_colloid is None or self.zeta_collector is None):
             missing = [i for i in self.ionic_strength if i not in MEASURED_ZETAS_GLASS]
             if missing:
@@ -87,14 +119,15 @@ class ColumnScene:
                                  "--zeta-colloid and --zeta-collector")
         if (self.asperity_radius is None) != (self.coverage is None):
             raise ValueError("asperity_radius and coverage go together")
-        if self.asperity_radius is not None:
-            pos("asperity_radius")
-            if not (0.0 <= self.coverage < 1.0):
-                raise ValueError(f"coverage must be in [0, 1); got {self.coverage}")
-        DLVOModel(vdw=self.vdw, edl=self.edl)  # raises on an unknown law
         return self
 
     def zetas(self):
+        """Zeta potentials per ionic strength: the given values (one shared value or one
+        per ionic strength), else the measured table :data:`MEASURED_ZETAS_GLASS`.
+
+        Returns:
+            A list of (zeta_colloid, zeta_collector) pairs in mV, one per ionic strength.
+        """
         out = []
         for k, i in enumerate(self.ionic_strength):
             zc = (self.zeta_colloid[k if len(self.zeta_colloid) > 1 else 0] if self.zeta_colloid

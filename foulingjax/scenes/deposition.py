@@ -5,19 +5,19 @@ Model level: transport by the perfect-sink Leveque (Smoluchowski-Levich) flux to
 lower plate at distance x from the inlet in the linear shear near the wall,
 j0 = D c0 / (Gamma(4/3) (9 D x / G)^{1/3}) = 0.538 D c0 (G / (D x))^{1/3},
 G = 3 V / b the wall shear rate of a slit of half-depth b and mean velocity V; attachment
-by the energy balance of seed 000 (alpha = E_rough[exp(-E_b/kT)]), so that the flux is
+by the energy balance of Henry's perspective (alpha = E_rough[exp(-E_b/kT)]), so that the flux is
 j = alpha j0, the normalised deposition rate j / j0 = alpha and the Sherwood number
 Sh = j a / (D c0). This holds where attachment, not transport, limits deposition (alpha
 small); the flux-limited regime alpha -> 1 needs the Brownian-dynamics reference
 (foulingjax.transport.brownian). Hydrodynamic retardation near the wall and gravity
 are not in j0.
 
-Built-in default: 0.8 um polystyrene onto PMMA (the seed 000 validation case, Sjollema
+Built-in default: 0.8 um polystyrene onto PMMA (the Henry's perspective validation case, Sjollema
 & Busscher 1990), ionic strength 1-100 mM; rough surface: asperities of 5-50 nm
-covering 8 % (seed 000), taken as log-normal radii with median sqrt(5 x 50) = 15.8 nm
+covering 8 % (Henry's perspective), taken as log-normal radii with median sqrt(5 x 50) = 15.8 nm
 and sigma = ln(10)/4, so that 95 % lie in 5-50 nm. The zeta potentials (PS -40 mV,
 PMMA -20 mV, constant) and the Hamaker constant (1e-20 J) are illustrative values, not
-measurements: the seed does not state them; give the measured ones as options. Wall
+measurements: the paper does not state them; give the measured ones as options. Wall
 shear rate 15 1/s (the chamber of Meinders & Busscher 1995, in
 calibration/data/abstract_quoted_values.csv), x = 3 cm.
 """
@@ -28,8 +28,9 @@ import dataclasses
 import math
 from dataclasses import dataclass
 
-from ..constants import BOLTZMANN
-from ..interactions.dlvo import DLVOModel, DLVOParams
+from ..constants import BOLTZMANN, ROOM_TEMPERATURE
+from ..declare import param, validate
+from ..interactions.dlvo import EDL_LAWS, VDW_LAWS, DLVOModel, DLVOParams
 from .column import attachment_curve
 
 __all__ = ["DepositionScene", "run_deposition", "leveque_flux"]
@@ -43,49 +44,91 @@ def leveque_flux(diffusivity, c0, shear_rate, x):
 
 @dataclass(frozen=True)
 class DepositionScene:
-    particle_diameter: float = 0.8e-6
-    ionic_strength: tuple = (1.0, 3.0, 10.0, 30.0, 100.0)   # mM
-    zeta_particle: float = -40.0                             # mV (illustrative)
-    zeta_surface: float = -20.0                              # mV (illustrative)
-    hamaker: float = 1e-20                                   # J (illustrative)
-    shear_rate: float = 15.0                                 # 1/s
-    distance: float = 0.03                                   # m from the inlet
-    concentration: float = 1e14                              # particles per m^3 (1e8 per mL)
-    temperature: float = 298.15
-    viscosity: float = 8.9e-4
-    asperity_radius: float | None = 15.8e-9
-    radius_spread: float = math.log(10.0) / 4.0
-    coverage: float | None = 0.08
-    vdw: str = "gregory"
-    edl: str = "hhf"
-    realizations: int = 8
-    n_window: int = 80
-    points: int = 160
-    seed: int = 0
+    """Conditions of the parallel-plate flow chamber scene (defaults: module docstring).
+
+    Attributes:
+        particle_diameter: particle diameter, m.
+        ionic_strength: ionic strengths of the runs, mM (= mol/m^3).
+        zeta_particle: particle zeta potential, mV.
+        zeta_surface: collector-plate zeta potential, mV.
+        hamaker: Hamaker constant particle-water-plate, J.
+        shear_rate: wall shear rate G, 1/s.
+        distance: distance x from the chamber inlet, m.
+        concentration: particle number concentration c0, 1/m^3.
+        temperature: temperature, K.
+        viscosity: dynamic viscosity, Pa s.
+        asperity_radius: median asperity radius, m (None: smooth only).
+        radius_spread: sigma of ln r of the log-normal asperity radii, in [0, 2).
+        coverage: asperity coverage S_cov in [0, 1) (None together with ``asperity_radius``).
+        vdw: van der Waals law (:data:`foulingjax.interactions.dlvo.VDW_LAWS`).
+        edl: double-layer law (:data:`foulingjax.interactions.dlvo.EDL_LAWS`).
+        realizations: surface draws per asperity count.
+        n_window: number of asperity counts marginalised.
+        points: separations per barrier scan.
+        seed: PRNG seed of the surface draws.
+    """
+
+    particle_diameter: float = param(0.8e-6, unit="m", range="(0, 1e-3]", help="particle diameter")
+    ionic_strength: tuple = param((1.0, 3.0, 10.0, 30.0, 100.0), unit="mM", range="(0, 1000]",
+                                  help="ionic strength")
+    zeta_particle: float = param(-40.0, unit="mV", range="[-300, 300]", help="particle zeta (illustrative)")
+    zeta_surface: float = param(-20.0, unit="mV", range="[-300, 300]", help="surface zeta (illustrative)")
+    hamaker: float = param(1e-20, unit="J", range="(0, 1e-18]", help="Hamaker constant (illustrative)")
+    shear_rate: float = param(15.0, unit="1/s", range="(0, 1e6]", help="wall shear rate")
+    distance: float = param(0.03, unit="m", range="(0, 10]", help="distance from the chamber inlet")
+    concentration: float = param(1e14, unit="1/m^3", range="(0, 1e25]", help="particle number concentration")
+    temperature: float = param(ROOM_TEMPERATURE, unit="K", range="(0, 1000]", help="temperature")
+    viscosity: float = param(8.9e-4, unit="Pa s", range="(0, 10]", help="viscosity")
+    asperity_radius: float | None = param(15.8e-9, unit="m", range="(0, 1e-5]",
+                                          help="median asperity radius (None or --smooth: smooth)")
+    radius_spread: float = param(math.log(10.0) / 4.0, range="[0, 2)", help="sigma of ln asperity radius")
+    coverage: float | None = param(0.08, range="[0, 1)", help="asperity coverage, fraction")
+    vdw: str = param("gregory", choices=VDW_LAWS, help="van der Waals law")
+    edl: str = param("hhf", choices=EDL_LAWS, help="double-layer law")
+    realizations: int = param(8, range="[1, 100000]", static=True, help="surface draws per asperity count")
+    n_window: int = param(80, range="[1, 10000]", static=True, cli=False, help="asperity counts marginalised")
+    points: int = param(160, range="[10, 100000]", static=True, cli=False, help="separations per barrier scan")
+    seed: int = param(0, range="[0, 4294967295]", static=True, help="random seed of the surface draws")
 
     def validate(self):
-        for n in ("particle_diameter", "hamaker", "shear_rate", "distance", "concentration",
-                  "temperature", "viscosity"):
-            v = getattr(self, n)
-            if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
-                raise ValueError(f"{n} must be a positive number; got {v}")
-        if not self.ionic_strength or any(not (0 < i <= 1000) for i in self.ionic_strength):
-            raise ValueError(f"ionic_strength must be values in (0, 1000] mM; got {self.ionic_strength}")
-        for n in ("zeta_particle", "zeta_surface"):
-            if not (-300 <= getattr(self, n) <= 300):
-                raise ValueError(f"{n} must be in [-300, 300] mV; got {getattr(self, n)}")
+        """Check the conditions before any computation.
+
+        Returns:
+            The scene itself, unchanged.
+
+        Raises:
+            ValueError: on a non-positive or non-finite dimensional input, an ionic
+                strength outside (0, 1000] mM, a zeta potential outside [-300, 300] mV, an
+                asperity radius without a coverage (or the reverse), a non-positive
+                asperity radius or a coverage outside [0, 1), a radius spread outside
+                [0, 2) or an unknown vdW/EDL law.
+        """
+        validate(self)
         if (self.asperity_radius is None) != (self.coverage is None):
             raise ValueError("asperity_radius and coverage go together")
-        if self.asperity_radius is not None and not (self.asperity_radius > 0 and 0 <= self.coverage < 1):
-            raise ValueError(f"asperity_radius must be > 0 and coverage in [0, 1); got "
-                             f"{self.asperity_radius}, {self.coverage}")
-        if not (0 <= self.radius_spread < 2):
-            raise ValueError(f"radius_spread must be in [0, 2); got {self.radius_spread}")
-        DLVOModel(vdw=self.vdw, edl=self.edl)
         return self
 
 
 def run_deposition(scene: DepositionScene, progress=None):
+    """Normalised deposition rate j / j0 = alpha per ionic strength, smooth and rough.
+
+    The perfect-sink flux j0 is :func:`leveque_flux` with the Stokes-Einstein
+    diffusivity D = k_B T / (6 pi mu a); alpha comes from
+    :func:`foulingjax.scenes.column.attachment_curve` (module docstring).
+
+    Args:
+        scene: the conditions (validated first).
+        progress: optional callback progress(done, total), called after each ionic strength.
+
+    Returns:
+        A dict of lists over the ionic strengths (``normalized_deposition_rate`` and its
+        ``_smooth`` twin, fluxes in 1/(m^2 s), Sherwood numbers, smooth barriers in kT)
+        plus the scalars ``perfect_sink_flux_per_m2_s``, ``perfect_sink_sherwood``,
+        ``diffusivity_m2_s`` (m^2/s) and the ``conditions`` of the scene.
+
+    Raises:
+        ValueError: if the scene does not validate.
+    """
     scene.validate()
     model = DLVOModel(vdw=scene.vdw, edl=scene.edl)
     a = 0.5 * scene.particle_diameter

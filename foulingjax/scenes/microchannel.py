@@ -1,18 +1,18 @@
 """Aggregation and wall deposition of adhesive microparticles in a cylindrical
-microchannel (``foulingjax run microchannel``), seed 004 case A.1, reduced.
+microchannel (``foulingjax run microchannel``), the JKR microchannel study case A.1, reduced.
 
 Model level: inertial DEM (velocity Verlet, :func:`foulingjax.dem.velocity_verlet`) of
 rigid spheres on jax-md neighbour lists, JKR adhesive contacts between particles
-(seed 004 eqs 6-10, hysteresis kept per pair), Stokes drag from the one-way-coupled
-Poiseuille flow u(r) = 2 u_avg (1 - r^2 / R^2) (seed 004 case A is one-way coupled),
-and the seed's "freeze" rule: a particle touching the channel wall stays there.
-Rotation, sliding and rolling are neglected as in seed 004 (its eq 1 only).
+(the JKR microchannel study eqs 6-10, hysteresis kept per pair), Stokes drag from the one-way-coupled
+Poiseuille flow u(r) = 2 u_avg (1 - r^2 / R^2) (the JKR microchannel study case A is one-way coupled),
+and the paper's "freeze" rule: a particle touching the channel wall stays there.
+Rotation, sliding and rolling are neglected as in the JKR microchannel study (its eq 1 only).
 
-Case A.1 of seed 004: d = 10 um, rho_p = rho_f = 1000 kg/m^3, mu = 1e-3 Pa s,
-u_avg = 2.91 mm/s, 3D volume fraction 0.05, adhesion parameter 15. The seed does not
+Case A.1 of the JKR microchannel study: d = 10 um, rho_p = rho_f = 1000 kg/m^3, mu = 1e-3 Pa s,
+u_avg = 2.91 mm/s, 3D volume fraction 0.05, adhesion parameter 15. The paper does not
 define its adhesion parameter in the surviving text; here it is taken as
 Ad = gamma / (rho_f u_avg^2 d) (Marshall 2007's form), giving gamma = 1.27e-6 J/m^2.
-Reduced for a quick default run: channel radius 30 um and length 0.3 mm (the seed's
+Reduced for a quick default run: channel radius 30 um and length 0.3 mm (the paper's
 are 125 um and 2 mm) and Young's modulus 1 MPa instead of 1 GPa: the JKR pull-off
 force 3 pi gamma R does not depend on E, while the contact time, which sets the time
 step, grows as E^(-1/3)... a standard DEM speed-up whose effect on the aggregates is not
@@ -20,7 +20,7 @@ checked here.
 
 The channel permeability k/k0 is a diagnostic: the deposit's solid fraction on a grid
 inside the tube, Kozeny-Carman cells, the Darcy solve of :mod:`foulingjax.dem.darcy`
-(the flow the particles see stays the analytic Poiseuille one, as in the seed's one-way
+(the flow the particles see stays the analytic Poiseuille one, as in the paper's one-way
 case).
 """
 
@@ -238,7 +238,7 @@ def run_microchannel(s: MicrochannelScene, progress=None):
     return out
 
 
-class MicrochannelResult(sim.SceneResult):
+class MicrochannelResult(sim.DepositResult):
     """Result of :func:`run_microchannel` (a dict; see there for the keys);
     ``plot(path)`` draws the deposit and the series (:func:`plot_clogging`)."""
 

@@ -1,8 +1,8 @@
-"""Pore clogging by interacting colloids (``foulingjax run pore-clogging``), seed 001.
+"""Pore clogging by interacting colloids (``foulingjax run pore-clogging``), Agbangla et al. (2014).
 
 Model level: overdamped (drag-dominated) DEM of colloids on jax-md neighbour lists
 (:func:`foulingjax.dem.overdamped`), two-way coupled to the mesh-scale Darcy fluid
-(:mod:`foulingjax.dem.darcy`); irreversible adhesion on contact. What seed 001 resolves
+(:mod:`foulingjax.dem.darcy`); irreversible adhesion on contact. What Agbangla et al. (2014) resolves
 with the force-coupling method (Stokes flow with multipole forcing, hydrodynamic
 interactions between particles) is replaced by: particles move with the local
 interstitial Darcy velocity plus their DLVO forces divided by the Stokes drag
@@ -10,12 +10,12 @@ interstitial Darcy velocity plus their DLVO forces divided by the Stokes drag
 series with the open path) and the suspended particles through the reaction of their
 drag (``momentum_coupling``, :func:`foulingjax.dem.darcy.suspension_flow`: a jammed
 cluster held by repulsion resists the flow, particles carried by it do not), so k/k0
-includes the suspension, as the seed's FCM permeability does. Pair hydrodynamic
+includes the suspension, as the paper's FCM permeability does. Pair hydrodynamic
 interactions beyond that mean-field drag, and lubrication, are not modelled: "model no
 more than a scene needs" -- here, the capture kinetics and the permeability loss, not
 the detailed flow around each particle.
 
-What it reproduces of seed 001 at phi_0 = 10 % (tests/test_pore_clogging.py,
+What it reproduces of Agbangla et al. (2014) at phi_0 = 10 % (tests/test_pore_clogging.py,
 tests/test_clogging_repulsion.py): higher inlet volume fraction clogs sooner; adhesive
 deposits are dendritic (coordination mostly 1-2); repulsion suppresses capture (60 F_h
 stalls it; with a force-resolved step, 30 F_h too). Step control: under repulsion the
@@ -28,11 +28,11 @@ three seeds at dt = 0.01 with 37 % of steps capped, 31-35 at 0.005, 16 at 0.0025
 block in which more than ``cap_tolerance`` (0.2 %) of the free particle-steps were capped
 is rerun at half the step, and the step grows back after 20 calm blocks. At 30 F_h it
 settles at dt/8-dt/16, 60 F_h at dt/16 (capped share < 1e-5; 30 F_h, seed 0: 11 / 18 / 19
-attached by V_inj = 1 / 2 / 3, against 13 / 16 / 19 at a fixed 0.0025, session 9); adhesive
+attached by V_inj = 1 / 2 / 3, against 13 / 16 / 19 at a fixed 0.0025); adhesive
 runs keep dt = 0.01 but for a rare halved block. ``--fixed-dt`` keeps dt
 fixed and the command warns when more than 1 % of the steps were capped
 (``capped_fraction``). Over three draws (README, pore clogging), capture at 10 and 30 F_h
-stays suppressed up to V_inj ~ 2; in some draws capture then picks up, as in the seed's
+stays suppressed up to V_inj ~ 2; in some draws capture then picks up, as in the paper's
 capture above a critical volume, but whether and how much depends on the draw. What it
 does not reproduce: the repulsion does not delay the *first* capture (the slab's front,
 driven ahead of the fluid, reaches the obstacle faces at V_inj ~ 0.3). A shorter Debye
@@ -41,7 +41,7 @@ length, F_h refitted to sec. 4.3, moves the first capture later at 10 F_h (0.46-
 calibration/pore_debye.py) but it is past the adhesive one only where capture has all
 but stopped (3-5 attached by V_inj 3 at 1.5a; none with the shifted 4a cut), while the
 seed's 10 F_h deposit brings k/k0 to 0.4 by V_inj 1. With ``fluid = "stokes"`` at 2a
-(F_h 0.140), 10 F_h delays the capture and the permeability loss as the seed's Figs. 6-7
+(F_h 0.140), 10 F_h delays the capture and the permeability loss as the paper's Figs. 6-7
 do (13-24 attached by V_inj 2 against 56-133 adhesive, k/k0 0.4 at V_inj 2-3), but the
 first capture stays at the flow's kinematic bound (1.07 against 1.02-1.38 adhesive). The denser 30 F_h
 deposits of step-limited runs are an artefact of the cap. Denser repulsive deposits do
@@ -52,32 +52,32 @@ Units: lengths in particle radii a, velocities in the reference inlet velocity U
 viscosity 1, so time is in a/U_ref and forces in mu a U_ref. Force scale F_h: the
 seed's F_h = 4 rho U^2 pi a^2 estimates the hydrodynamic force on a particle at the pore
 entrance in its FCM flow; its ratio to the Stokes drag of this drag-dominated model is
-the one number the seed leaves open. It is fixed (``force_scale``, :meth:`PoreScene.f_h`: F_h =
-0.065 x 6 pi mu a U_ref in the Darcy flow, 0.0975 in the Stokes flow) from the seed's own sec. 4.3 statement, the only quantitative
+the one number the paper leaves open. It is fixed (``force_scale``, :meth:`PoreScene.f_h`: F_h =
+0.065 x 6 pi mu a U_ref in the Darcy flow, 0.0975 in the Stokes flow) from the paper's own sec. 4.3 statement, the only quantitative
 one: a single particle with F_pw = 30 F_h stops in front of the pore at U = 1 and passes
 at U = 1.5. With 0.065 the critical F_pw on the pore axis is 23.6 F_h at U = 1 and
 35.7 F_h at U = 1.5 (:func:`critical_wall_repulsion`), a critical normalised velocity
 ~1.25; the tests check both sides. F_pp, F_pw and A_h are fixed forces: raising --velocity raises
 the drag, not them.
 
-Geometry (seed 001 sec. 2.5): domain 40.32a x 24.96a x 10.24a (x streamwise), periodic in
+Geometry (Agbangla et al. (2014) sec. 2.5): domain 40.32a x 24.96a x 10.24a (x streamwise), periodic in
 y and z; two obstacles leave a pore of width 8a (pore/particle = 4) and length
-``pore_length`` starting at ``pore_start`` (the seed's figure is missing: these two are
+``pore_length`` starting at ``pore_start`` (the paper's figure is missing: these two are
 our choice, 8a from L = 20.16a); inlet face x = 0 at uniform velocity U, outlet x = X.
-Particles are injected one every t_injec = (4/3 pi a^3) / (phi_0 S U) (seed 001) at a
+Particles are injected one every t_injec = (4/3 pi a^3) / (phi_0 S U) (Agbangla et al. (2014)) at a
 random non-overlapping (y, z) in the inlet slab, are held in by the inlet plane (a
 barrier: particle-tight, fluid-permeable, contact force only; the repulsion of a
 suspension with F_pp > 0 would otherwise push fresh particles back out upstream, and
 the domain would never hold the inlet volume fraction), leave at the outlet, and are fixed for
 good when their gap to a wall or to a fixed particle falls below ``capture_gap`` a
-(the seed's 1e-5 a needs a resolved approach; a step of the overdamped model moves up
+(the paper's 1e-5 a needs a resolved approach; a step of the overdamped model moves up
 to 0.05 a, so the default capture distance is 0.02 a).
 
-Forces (seed 001 eqs 10-14, :mod:`foulingjax.interactions`): van der Waals
+Forces (Agbangla et al. (2014) eqs 10-14, :mod:`foulingjax.interactions`): van der Waals
 (Feke-Schowalter sphere-sphere and sphere-plate, A_h / a = F_h / 125, cut at 0.1 a as
-the seed's interaction length of the attraction), double-layer repulsion with
+the paper's interaction length of the attraction), double-layer repulsion with
 prefactor eps psi^2 = F_pp (particles) or F_pw (walls) in units of F_h, Debye length
-4a (the seed: "an interaction distance equal to 4a which is fixed by choosing the Debye
+4a (the paper: "an interaction distance equal to 4a which is fixed by choosing the Debye
 length"), cut at 12a (5 % of the contact value; ``edl_range``, and ``edl_shift`` for a
 force shifted to vanish at the cut); and the non-overlap force eq 14 (F0 = F_h,
 r_c = 0.01). Another Debye length or cut refits F_h to sec. 4.3
@@ -88,7 +88,7 @@ it and the fit fails. The van der Waals force saturates
 at the capture distance (see :func:`_pair_force_fns`).
 
 Observables (per coupling step): normalised injected volume V_inj = U t / L, number
-attached, k/k0 (Darcy, seed 001 eq 17), additional resistance k0/k - 1 (in units of
+attached, k/k0 (Darcy, Agbangla et al. (2014) eq 17), additional resistance k0/k - 1 (in units of
 1/k0); every ``porosity_every`` coupling intervals (of dt) the mean coordination number of the
 attached particles (particle-particle bonds closer than 2 x capture_gap) and the
 deposit porosity (:func:`deposit_porosity`: the mean local porosity within 3a of each
@@ -106,16 +106,16 @@ the potential-flow pressure force (~1.5 V_p mu U / k_open for a dilute impermeab
 sphere, Maxwell), where in Stokes flow it costs 6 pi mu a U. Measured here, one attached
 particle adds 1.2e-3 to k0/k - 1 upstream and 1.2e-2 in the pore, against 1.6e-2 and
 0.15 for its Stokes drag over the slit-Poiseuille resistance of the empty pore: the
-deposit's resistance per particle is ~12x below the seed's (its additional resistance
-at 100 attached: 1 dendritic, 2.5 compact; calibration/pore_seed001.py). Time: a
+deposit's resistance per particle is ~12x below the paper's (its additional resistance
+at 100 attached: 1 dendritic, 2.5 compact; calibration/pore_agbangla2014.py). Time: a
 force-free particle from the injection slab reaches a wall at V_inj = 0.92 at the
-earliest (:func:`kinematic_first_capture`), the seed's first capture is at 0.45, so
-the seed's V_inj runs about twice as fast as U t / 20.16 a.
+earliest (:func:`kinematic_first_capture`), the paper's first capture is at 0.45, so
+the paper's V_inj runs about twice as fast as U t / 20.16 a.
 
-Stokes flow (:mod:`foulingjax.dem.stokes`, the seed's own force-coupling method at the
+Stokes flow (:mod:`foulingjax.dem.stokes`, the paper's own force-coupling method at the
 monopole level, on cells of a/2). Two uses:
 - ``stokes_grid`` > 0 (``--stokes-grid 0.5``): each deposit snapshot of a Darcy-coupled run
-  is also put in Stokes flow (resistance problem of seed 001 sec. 2.4, fixed particles
+  is also put in Stokes flow (resistance problem of Agbangla et al. (2014) sec. 2.4, fixed particles
   only), giving ``stokes_k_over_k0`` beside the Darcy ``k_over_k0``. Per particle, Stokes
   flow charges 16-27x more than the Darcy coupling in open fluid, 7x at the pore walls
   (:func:`single_particle_resistance`).
@@ -147,7 +147,7 @@ __all__ = ["PoreScene", "CapController", "PoreCloggingResult", "run_pore_cloggin
            "deposit_regions", "empty_pore_flow", "kinematic_first_capture", "stokes_pore", "single_particle_resistance",
            "fitted_force_scale"]
 
-# F_h / (6 pi mu a U_ref) fitted to seed 001 sec. 4.3 in each fluid (PoreScene.f_h)
+# F_h / (6 pi mu a U_ref) fitted to Agbangla et al. (2014) sec. 4.3 in each fluid (PoreScene.f_h)
 FORCE_SCALE = {"darcy": 0.065, "stokes": 0.0975}
 # the EDL law those two were fitted with: (debye_length, edl_range, edl_shift)
 DEFAULT_EDL = (4.0, 12.0, False)
@@ -215,7 +215,7 @@ class PoreScene:
 
     def f_h(self):
         """F_h / (6 pi mu a U_ref) in use: ``force_scale``, or where it is 0 the value that
-        puts seed 001 sec. 4.3 in this fluid (a particle with F_pw = 30 F_h stops in front
+        puts Agbangla et al. (2014) sec. 4.3 in this fluid (a particle with F_pw = 30 F_h stops in front
         of the pore at U = 1 and passes at U = 1.5; critical F_pw = 30 F_h at U = 1.25):
         0.065 in the Darcy flow, 0.0975 in the Stokes flow (which peaks on the pore axis,
         1.5x its mean in a slit, where the Darcy flow is plug flow: with 0.065 the critical
@@ -253,7 +253,7 @@ class PoreScene:
 
 
 def pore_walls(s: PoreScene):
-    """The two obstacles of seed 001 as one solid box, periodic in y: it fills
+    """The two obstacles of Agbangla et al. (2014) as one solid box, periodic in y: it fills
     y outside the pore [(W - w)/2, (W + w)/2] between x = pore_start and pore_start +
     pore_length, all z."""
     y0 = 0.5 * (s.width + s.pore_width)  # obstacle from y0 to y0 + (W - w), wrapping
@@ -270,18 +270,18 @@ def _pair_force_fns(s: PoreScene):
     # otherwise pull two free particles through each other in an explicit overdamped
     # step, while the non-overlap force (1/h) and the contact spring hold them apart
     common = dict(f0=fh, r_c=0.01, h_floor=1e-3, vdw_range=s.vdw_range, vdw_floor=s.capture_gap)
-    pair = forces.seed001_pair_force(ham, s.f_pp * fh, kappa, **common)
-    wall = forces.seed001_wall_force(ham, s.f_pw * fh, kappa, **common)
+    pair = forces.agbangla_pair_force(ham, s.f_pp * fh, kappa, **common)
+    wall = forces.agbangla_wall_force(ham, s.f_pw * fh, kappa, **common)
     rng = s.edl_range if (s.f_pp > 0 or s.f_pw > 0) else s.vdw_range
     if s.edl_shift and (s.f_pp > 0 or s.f_pw > 0):
         # shifted-force cut: the EDL force minus its value at the cut-off gap, so that the
         # force goes to zero continuously there (the engine drops it beyond ``range``);
         # the van der Waals and non-overlap parts are far shorter ranged and left as they are.
-        # The seed's EDL forms (eqs 11, 13) are linear in the radius: the shift is one
+        # The paper's EDL forms (eqs 11, 13) are linear in the radius: the shift is one
         # number per unit radius, computed once here rather than per pair on the hot path
         cut = jnp.asarray(s.edl_range)
-        pair_cut = float(forces.seed001_pair_force(0.0, s.f_pp * fh, kappa, h_floor=1e-3)(cut, 1.0, 1.0))
-        wall_cut = float(forces.seed001_wall_force(0.0, s.f_pw * fh, kappa, h_floor=1e-3)(cut, 1.0))
+        pair_cut = float(forces.agbangla_pair_force(0.0, s.f_pp * fh, kappa, h_floor=1e-3)(cut, 1.0, 1.0))
+        wall_cut = float(forces.agbangla_wall_force(0.0, s.f_pw * fh, kappa, h_floor=1e-3)(cut, 1.0))
         pair0, wall0 = pair, wall
         pair = lambda h, ri, rj: pair0(h, ri, rj) - pair_cut * ri  # noqa: E731
         wall = lambda h, ri: wall0(h, ri) - wall_cut * ri  # noqa: E731
@@ -305,7 +305,7 @@ def _deposit_permeability(grid, obstacle, pos, fixed, a=1.0, k_open=1.0):
 def single_particle_resistance(s: PoreScene, centre, stokes_cell=0.5):
     """Additional resistance k0/k - 1 of one particle held at ``centre`` in the empty
     pore: (mesh-scale Darcy as the coupled runs see it, Stokes flow by the FCM resistance
-    problem). Where they differ is the fluid model's part of the gap to seed 001."""
+    problem). Where they differ is the fluid model's part of the gap to Agbangla et al. (2014)."""
     grid, obstacle = _flow_grid(s)
     one = jnp.asarray(np.atleast_2d(np.asarray(centre, float)))
 
@@ -336,7 +336,7 @@ def deposit_regions(pos, fixed, s: PoreScene):
     <= pore_start + pore_length), ``mouth`` (within one pore width upstream of the pore,
     in front of its opening: |y - W/2| < w/2), ``faces`` (the same slab in front of the
     obstacles' upstream faces), ``upstream`` (further up) and ``downstream`` (past the
-    pore). Seed 001 describes first captures at the pore corners, then arches across the
+    pore). Agbangla et al. (2014) describes first captures at the pore corners, then arches across the
     mouth and a cake growing upstream: these counts show whether a deposit blocks the
     mouth (where it costs permeability) or grows off the faces. Returns {region: count}."""
     p = np.asarray(pos, float)[np.asarray(fixed, bool)]
@@ -644,7 +644,7 @@ def run_pore_clogging(s: PoreScene, progress=None):
     return out
 
 
-class PoreCloggingResult(sim.SceneResult):
+class PoreCloggingResult(sim.DepositResult):
     """Result of :func:`run_pore_clogging` (a dict; see there for the keys);
     ``plot(path)`` draws :func:`plot_clogging`."""
 
@@ -653,7 +653,7 @@ class PoreCloggingResult(sim.SceneResult):
 
 
 def stokes_pore(s: PoreScene, cell=None):
-    """The empty seed 001 pore as a :class:`foulingjax.dem.stokes.StokesChannel` with
+    """The empty Agbangla et al. (2014) pore as a :class:`foulingjax.dem.stokes.StokesChannel` with
     cells of about ``cell`` (default ``s.stokes_grid``, else 0.5) particle radii. The
     channel is read-only once built, so one per geometry is kept (its SuperLU
     factorisation, 2.5 s on the default pore, is then paid once per process: a
@@ -676,7 +676,7 @@ def _stokes_channel(length, width, depth, pore_width, pore_start, pore_length, h
 
 
 def _stokes_diagnostic(s, snaps, snap_fixed, snap_v, pos, fixed, v_end, deposit_at):
-    """k/k0 of the deposit in Stokes flow (FCM resistance problem, seed 001 sec. 2.4)
+    """k/k0 of the deposit in Stokes flow (FCM resistance problem, Agbangla et al. (2014) sec. 2.4)
     at each snapshot, at the end and when ``coordination_at`` were first attached:
     the fixed particles only (the suspended ones carry no force in this diagnostic)."""
     S = stokes_pore(s)
@@ -719,7 +719,7 @@ def plot_clogging(res, path, title="pore clogging"):
         ax.plot(res["stokes_v_inj"], res["stokes_k_over_k0"], "o", label="deposit in Stokes flow (FCM)")
         ax.legend(fontsize=7)
     ax.set_xlabel("V_inj")
-    ax.set_ylabel("k / k0 (Darcy, seed 001 eq 17)")
+    ax.set_ylabel("k / k0 (Darcy, Agbangla et al. (2014) eq 17)")
     if len(res.get("deposit_porosity_series", ())):
         tw = ax.twinx()
         tw.plot(res["deposit_v_inj"], res["deposit_porosity_series"], "C1.", ms=3)
@@ -766,7 +766,7 @@ def h5_tree(res):
 
 
 def single_particle_passage(s: PoreScene, y0=None, z0=None, x0=6.0, t_max=None):
-    """Seed 001 sec. 4.3: one particle released at (x0, y0, z0) (default: on the
+    """Agbangla et al. (2014) sec. 4.3: one particle released at (x0, y0, z0) (default: on the
     symmetry axis of the pore) with the scene's F_pw; returns (passed, x_final): passed
     when it clears the pore, False when it comes to rest in front of it (or is captured)."""
     y0 = 0.5 * s.width if y0 is None else y0
@@ -852,7 +852,7 @@ def _single(s, pos0, t_max):
 def _single_runner(s: PoreScene, n_steps: int):
     """jit(run(pos0, f_pw)) for one particle in the empty pore of ``s``: the wall force is
     the F_pw-free part (van der Waals, non-overlap) plus F_pw times the EDL force at
-    F_pw = 1 F_h (seed 001 eq 13 is linear in eps psi^2 = F_pw F_h, the shift too)."""
+    F_pw = 1 F_h (Agbangla et al. (2014) eq 13 is linear in eps psi^2 = F_pw F_h, the shift too)."""
     _, wall0, _ = _pair_force_fns(PoreScene(**{**asdict(s), "f_pw": 0.0}))
     _, wall1, rng_ = _pair_force_fns(s)
     walls = pore_walls(s)
@@ -868,7 +868,7 @@ def _single_runner(s: PoreScene, n_steps: int):
 
     parts = dem.make_particles(jnp.full(1, 1.0), 1.0)
     _, shift = dem.make_space(jnp.asarray(box))
-    nbrs = type("NB", (), {"idx": jnp.ones((1, 0), jnp.int32)})()
+    nbrs = jnp.ones((1, 0), jnp.int32)  # one particle: no neighbour slots
 
     @jax.jit
     def run(pos0, f_pw):
@@ -887,8 +887,8 @@ def _single_runner(s: PoreScene, n_steps: int):
 
 
 def fitted_force_scale(s: PoreScene, u_mid=1.25, f_target=30.0, base=0.065):
-    """F_h / (6 pi mu a U_ref) that puts seed 001 sec. 4.3 in the scene's fluid with its
-    EDL law: the critical F_pw on the pore axis at U = ``u_mid`` (between the seed's stop
+    """F_h / (6 pi mu a U_ref) that puts Agbangla et al. (2014) sec. 4.3 in the scene's fluid with its
+    EDL law: the critical F_pw on the pore axis at U = ``u_mid`` (between the paper's stop
     at U = 1 and pass at 1.5) equals ``f_target`` F_h. Every non-hydrodynamic force of the
     scene (van der Waals A_h = F_h a / 125, the EDL prefactor F_pw F_h, the non-overlap
     F0 = F_h) is proportional to F_h and the drag is not, so the critical F_pw times F_h

@@ -7,7 +7,7 @@ stainless steel in air, 1 s exposure (the Reeks & Hall 2001 experiment), surface
 energy 0.56 J/m^2 (the value Reeks & Hall used, quoted in the data file's header) which
 in the Hamaker approach at z0 = 0.165 nm means A = 24 pi z0^2 gamma = 1.15e-18 J;
 effective modulus E* = 1.37e11 Pa from handbook values (alumina E = 370 GPa, nu = 0.22;
-stainless steel E = 193 GPa, nu = 0.30); roughness: seed 000's bimodal values for this
+stainless steel E = 193 GPa, nu = 0.30); roughness: Henry's bimodal values for this
 experiment (R_asp 2 um at 3.1 % and 5 nm at 3 %).
 """
 
@@ -25,99 +25,139 @@ from ..adhesion import (AdhesionParams, Asperities, adhesion_count_window, mean_
                         expected_adhesion, expected_adhesion_bimodal,
                         hamaker_from_surface_energy, make_adhesion_draws)
 from ..constants import CONTACT_DISTANCE
+from ..declare import param, validate
+from ..simulation import SceneResult
 from ..resuspension import DragClosure, Fluid, rnr_fraction_remaining, size_nodes
 
-__all__ = ["ResuspensionScene", "make_evaluator", "Evaluator", "ROUGHNESS_NAMES"]
+__all__ = ["ResuspensionScene", "ResuspensionResult", "make_evaluator", "Evaluator", "ROUGHNESS_NAMES",
+           "run_resuspension"]
 
 ROUGHNESS_NAMES = ("asperity_radius", "coverage", "small_asperity_radius", "small_coverage")
 
 
 @dataclass(frozen=True)
 class ResuspensionScene:
-    particle_diameter: float = 10e-6       # median diameter, m
-    diameter_spread: float = 0.0           # sigma of ln d (log-normal), -
-    particle_density: float = 3950.0       # kg/m^3
-    surface_energy: float | None = 0.56    # J/m^2 (used when hamaker is None)
-    hamaker: float | None = None           # J
-    modulus: float = 1.37e11               # effective E*, Pa
-    z0: float = CONTACT_DISTANCE           # contact distance, m
-    law: str = "hamaker"                   # smooth contact law: hamaker / dmt / jkr
-    asperity_radius: float | None = 2e-6   # m (large scale when bimodal)
-    coverage: float | None = 0.031
-    small_asperity_radius: float | None = 5e-9
-    small_coverage: float | None = 0.03
-    exposure_time: float = 1.0             # s
-    fluid_density: float = 1.181           # kg/m^3 (air)
-    kinematic_viscosity: float = 1.539e-5  # m^2/s (air)
-    drag_coefficient: float = 1.7009
-    moment_arm: float = 1.4
-    fluctuation_rms: float = 0.2
-    frequency_plus: float = 0.00658
-    cutoff: float = 10e-9                  # m
-    realizations: int = 16                 # surface draws per asperity count
-    n_sizes: int = 5                       # Gauss-Hermite nodes over the size distribution
-    seed: int = 0
+    """Conditions of the resuspension scene (defaults: the Reeks & Hall (2001) alumina
+    experiment, module docstring).
+
+    Attributes:
+        particle_diameter: median particle diameter, m.
+        diameter_spread: sigma of ln d of the log-normal diameters (0 = monodisperse), in [0, 2).
+        particle_density: particle density, kg/m^3.
+        surface_energy: surface energy gamma, J/m^2; used when ``hamaker`` is None
+            (A = 24 pi z0^2 gamma).
+        hamaker: Hamaker constant, J (None: from ``surface_energy``).
+        modulus: effective contact modulus E*, Pa.
+        z0: contact distance, m.
+        law: smooth contact law, "hamaker", "dmt" or "jkr" (:mod:`foulingjax.adhesion`).
+        asperity_radius: asperity radius, m (the large scale when bimodal; None: smooth wall).
+        coverage: asperity coverage S_cov in [0, 1) (None together with ``asperity_radius``).
+        small_asperity_radius: radius of the small asperities of the bimodal model, m
+            (None: single scale).
+        small_coverage: coverage of the small asperities, in [0, 1).
+        exposure_time: duration of the exposure to the flow, s.
+        fluid_density: fluid density, kg/m^3 (air).
+        kinematic_viscosity: fluid kinematic viscosity, m^2/s (air).
+        drag_coefficient: O'Neill's wall factor of the mean drag (:class:`~foulingjax.resuspension.DragClosure`).
+        moment_arm: M_drag / (R F_drag).
+        fluctuation_rms: rms / mean of the drag fluctuation, in [0, 2).
+        frequency_plus: mean up-crossing frequency of the drag in wall units n+.
+        cutoff: range d of the adhesion window (replaces 10/kappa in air), m.
+        realizations: surface draws per asperity count, in [1, 4096].
+        n_sizes: Gauss-Hermite nodes over the size distribution, in [1, 32].
+        seed: PRNG seed of the surface draws.
+    """
+
+    particle_diameter: float = param(10e-6, unit="m", range="(0, 1e-2]", help="median particle diameter")
+    diameter_spread: float = param(0.0, range="[0, 2)", help="sigma of ln d of the log-normal sizes (0: one size)")
+    particle_density: float = param(3950.0, unit="kg/m^3", range="(0, 1e5]", help="particle density")
+    surface_energy: float | None = param(0.56, unit="J/m^2", range="(0, 100]",
+                                         help="surface energy gamma (A = 24 pi z0^2 gamma when hamaker is None)")
+    hamaker: float | None = param(None, unit="J", range="(0, 1e-17]",
+                                  help="Hamaker constant particle-air-surface (overrides surface_energy)")
+    modulus: float = param(1.37e11, unit="Pa", range="(0, 1e13]", help="effective contact modulus E* (JKR lever arm)")
+    z0: float = param(CONTACT_DISTANCE, unit="m", range="(0, 1e-8]", help="contact distance")
+    law: str = param("hamaker", choices=("hamaker", "dmt", "jkr"),
+                     help="smooth-contact adhesion law (hamaker: van der Waals at z0)")
+    asperity_radius: float | None = param(2e-6, unit="m", range="(0, 1e-3]",
+                                          help="asperity radius R_asp (the large scale when bimodal)")
+    coverage: float | None = param(0.031, range="[0, 1)", help="asperity coverage S_cov, fraction")
+    small_asperity_radius: float | None = param(5e-9, unit="m", range="(0, 1e-3]",
+                                                help="small-scale asperity radius (bimodal; None: single scale)")
+    small_coverage: float | None = param(0.03, range="[0, 1)", help="small-scale coverage, fraction")
+    exposure_time: float = param(1.0, unit="s", range="(0, 1e8]", help="exposure time")
+    fluid_density: float = param(1.181, unit="kg/m^3", range="(0, 1e5]", help="fluid density (air)")
+    kinematic_viscosity: float = param(1.539e-5, unit="m^2/s", range="(0, 1]",
+                                       help="fluid kinematic viscosity (air)")
+    drag_coefficient: float = param(1.7009, range="(0, 100]", help="O'Neill wall drag factor")
+    moment_arm: float = param(1.4, range="(0, 100]", help="drag moment arm M_drag / (R F_drag)")
+    fluctuation_rms: float = param(0.2, range="[0, 2)", help="rms / mean of the drag fluctuation")
+    frequency_plus: float = param(0.00658, range="(0, 10]", help="drag up-crossing frequency in wall units n+")
+    cutoff: float = param(10e-9, unit="m", range="(0, 1e-6]", help="asperity interaction cut-off d in S_eff")
+    realizations: int = param(16, range="[1, 4096]", static=True, help="surface draws per asperity count")
+    n_sizes: int = param(5, range="[1, 32]", static=True, help="Gauss-Hermite nodes over the size distribution")
+    seed: int = param(0, range="[0, 4294967295]", static=True, help="random seed of the surface draws")
 
     def validate(self):
-        def pos(name, v, allow_none=False):
-            if v is None and allow_none:
-                return
-            if v is None or not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
-                raise ValueError(f"{name} must be a positive number; got {v}")
+        """Check the conditions before any computation.
 
-        for n in ("particle_diameter", "particle_density", "modulus", "z0", "exposure_time",
-                  "fluid_density", "kinematic_viscosity", "drag_coefficient", "moment_arm",
-                  "frequency_plus", "cutoff"):
-            pos(n, getattr(self, n))
-        if not (0.0 <= self.diameter_spread < 2.0):
-            raise ValueError(f"diameter_spread must be in [0, 2); got {self.diameter_spread}")
-        if not (0.0 <= self.fluctuation_rms < 2.0):
-            raise ValueError(f"fluctuation_rms must be in [0, 2); got {self.fluctuation_rms}")
-        if self.hamaker is None:
-            pos("surface_energy", self.surface_energy)
-        else:
-            pos("hamaker", self.hamaker)
-        if self.law not in ("hamaker", "dmt", "jkr"):
-            raise ValueError(f"law must be hamaker, dmt or jkr; got {self.law!r}")
+        Returns:
+            The scene itself, unchanged.
+
+        Raises:
+            ValueError: on a non-positive or non-finite dimensional input, a diameter
+                spread or fluctuation rms outside [0, 2), an unknown contact law, an
+                asperity radius without its coverage (or the reverse), a coverage outside
+                [0, 1), small asperities without the large scale, or ``realizations`` or
+                ``n_sizes`` out of range.
+        """
+        validate(self)
+        if self.hamaker is None and self.surface_energy is None:
+            raise ValueError("surface_energy must be given when hamaker is None")
         for r, c, lab in (("asperity_radius", "coverage", ""),
                           ("small_asperity_radius", "small_coverage", "small_")):
             rv, cv = getattr(self, r), getattr(self, c)
             if (rv is None) != (cv is None):
                 raise ValueError(f"{r} and {c} go together; got {rv} and {cv}")
-            if rv is not None:
-                pos(r, rv)
-                if not (0.0 <= cv < 1.0):
-                    raise ValueError(f"{c} must be in [0, 1); got {cv}")
         if self.small_asperity_radius is not None and self.asperity_radius is None:
             raise ValueError("small asperities need the large scale (asperity_radius, coverage)")
-        if not (1 <= self.realizations <= 4096):
-            raise ValueError(f"realizations must be in [1, 4096]; got {self.realizations}")
-        if not (1 <= self.n_sizes <= 32):
-            raise ValueError(f"n_sizes must be in [1, 32]; got {self.n_sizes}")
         return self
 
     @property
     def hamaker_J(self):
+        """Hamaker constant in J: ``hamaker``, else 24 pi z0^2 ``surface_energy``."""
         if self.hamaker is not None:
             return self.hamaker
         return float(hamaker_from_surface_energy(self.surface_energy, self.z0))
 
     @property
     def bimodal(self):
+        """Whether the wall has two asperity scales (``small_asperity_radius`` given)."""
         return self.small_asperity_radius is not None
 
     @property
     def rough(self):
+        """Whether the wall is rough (``asperity_radius`` given)."""
         return self.asperity_radius is not None
 
     def fluid(self):
+        """The :class:`~foulingjax.resuspension.Fluid` of the scene (density, kinematic viscosity)."""
         return Fluid(self.fluid_density, self.kinematic_viscosity)
 
     def closure(self):
+        """The :class:`~foulingjax.resuspension.DragClosure` of the scene's four drag constants."""
         return DragClosure(self.drag_coefficient, self.moment_arm, self.fluctuation_rms,
                            self.frequency_plus)
 
     def replace(self, **kw):
+        """A copy with the given fields changed (``dataclasses.replace``; not validated).
+
+        Args:
+            **kw: field names and their new values.
+
+        Returns:
+            The new :class:`ResuspensionScene`.
+        """
         return dataclasses.replace(self, **kw)
 
 
@@ -233,4 +273,133 @@ class Evaluator:
 
 
 def default_roughness(scene: ResuspensionScene):
+    """The scene's roughness values, keyed by the :data:`ROUGHNESS_NAMES` it sets.
+
+    Args:
+        scene: the resuspension scene.
+
+    Returns:
+        A dict name -> value (m for radii, fraction for coverages) of the roughness
+        parameters that are not None, as the ``roughness`` argument of an :class:`Evaluator`.
+    """
     return {n: getattr(scene, n) for n in ROUGHNESS_NAMES if getattr(scene, n) is not None}
+
+
+def run_resuspension(scene: ResuspensionScene, u, adhesion_samples=2000):
+    """Fraction remaining against friction velocity on the scene's rough wall and on a
+    smooth wall, and the adhesion distribution behind it (median particle, Monte Carlo).
+
+    Args:
+        scene: the :class:`ResuspensionScene` (validated).
+        u: friction velocities, m/s (1-D).
+        adhesion_samples: surface realisations for the adhesion-force distribution.
+
+    Returns:
+        :class:`ResuspensionResult` with ``friction_velocity_m_s``, ``fraction_remaining``,
+        ``fraction_remaining_smooth_surface``, ``poisson_mass``, ``u_star_half_m_s``
+        (-1 where 50 % removal is not reached), ``adhesion_samples``,
+        ``adhesion_statistics``, ``hamaker_J``, ``scene``, ``wall_time_s``.
+    """
+    import time
+
+    from ..adhesion import AdhesionParams, sample_adhesion, smooth_adhesion_force, smooth_lever_arm
+
+    scene.validate()
+    u = np.asarray(u, float)
+    t0 = time.perf_counter()
+    ev = make_evaluator(scene)
+    frac, mass = ev(jnp.asarray(u), scene.particle_diameter, default_roughness(scene))
+    smooth_ev = make_evaluator(scene.replace(asperity_radius=None, coverage=None,
+                                             small_asperity_radius=None, small_coverage=None))
+    frac_s, _ = smooth_ev(jnp.asarray(u), scene.particle_diameter, {})
+    frac, frac_s = np.asarray(frac), np.asarray(frac_s)
+    pa = AdhesionParams(scene.particle_diameter / 2, scene.hamaker_J, scene.modulus, scene.z0)
+    if scene.rough:
+        small = Asperities(scene.small_asperity_radius, scene.small_coverage) if scene.bimodal else None
+        ct = sample_adhesion(jax.random.PRNGKey(scene.seed + 1), pa, Asperities(scene.asperity_radius, scene.coverage),
+                             adhesion_samples, scene.cutoff, scene.law, small=small)
+        samples = {"force_N": np.asarray(ct.force), "lever_arm_m": np.asarray(ct.lever_arm),
+                   "energy_J": np.asarray(ct.energy)}
+    else:
+        samples = {"force_N": np.atleast_1d(float(smooth_adhesion_force(pa, scene.law))),
+                   "lever_arm_m": np.atleast_1d(float(smooth_lever_arm(pa)))}
+    samples["moment_N_m"] = samples["force_N"] * samples["lever_arm_m"]
+
+    def stats(x):
+        q = np.quantile(x, [0.05, 0.5, 0.95])
+        return {"mean": float(np.mean(x)), "std": float(np.std(x)), "q05": float(q[0]),
+                "q50": float(q[1]), "q95": float(q[2])}
+
+    half = None
+    if frac[0] > 0.5 > frac[-1]:
+        i = int(np.argmax(frac < 0.5))
+        half = float(np.interp(0.5, [frac[i], frac[i - 1]], [u[i], u[i - 1]]))
+    scene_d = {k: ("None" if v is None else v) for k, v in dataclasses.asdict(scene).items()}
+    return ResuspensionResult({
+        "friction_velocity_m_s": u, "fraction_remaining": frac,
+        "fraction_remaining_smooth_surface": frac_s, "poisson_mass": float(mass),
+        "u_star_half_m_s": -1.0 if half is None else half, "scene": scene_d,
+        "hamaker_J": scene.hamaker_J, "wall_time_s": time.perf_counter() - t0,
+        "adhesion_samples": samples, "adhesion_statistics": {k: stats(v) for k, v in samples.items()},
+        "model": "rolling resuspension, quasi-static Rock'n'Roll rate (Reeks & Hall 2001) on "
+                 "rough-surface adhesion moments (Henry's perspective)"})
+
+
+class ResuspensionResult(SceneResult):
+    """Result of :func:`run_resuspension` (a dict; see there for the keys)."""
+
+    def contract(self, result_file=None, plot=None):
+        """The JSON record of ``foulingjax run resuspension --json``."""
+        half = self["u_star_half_m_s"]
+        return {"friction_velocity_m_s": np.asarray(self["friction_velocity_m_s"]).tolist(),
+                "fraction_remaining": np.asarray(self["fraction_remaining"]).tolist(),
+                "fraction_remaining_smooth_surface": np.asarray(self["fraction_remaining_smooth_surface"]).tolist(),
+                "u_star_half_m_s": None if half < 0 else half, "hamaker_J": self["hamaker_J"],
+                "adhesion_statistics": self["adhesion_statistics"],
+                "exposure_time_s": self["scene"]["exposure_time"], "result_file": result_file,
+                "plot": plot or None, "wall_time_s": self["wall_time_s"],
+                "scene": {k: (None if v == "None" else v) for k, v in self["scene"].items()}}
+
+    def summary(self, result_file=None, plot=None):
+        """The text report of the command line, as a list of lines."""
+        sc = {k: (None if v == "None" else v) for k, v in self["scene"].items()}
+        rough = sc["asperity_radius"] is not None
+        bimodal = sc["small_asperity_radius"] is not None
+        lines = [f"resuspension: d = {sc['particle_diameter']:.3g} m, exposure {sc['exposure_time']:g} s, "
+                 f"A = {self['hamaker_J']:.3g} J, roughness "
+                 + ("smooth" if not rough else
+                    f"R_asp {sc['asperity_radius']:.3g} m / S_cov {sc['coverage']:.3g}"
+                    + (f" + {sc['small_asperity_radius']:.3g} m / {sc['small_coverage']:.3g}" if bimodal else "")),
+                 f"  {'u* (m/s)':>10s} {'remaining':>10s} {'smooth':>10s}"]
+        for ui, fi, si in zip(self["friction_velocity_m_s"], self["fraction_remaining"],
+                              self["fraction_remaining_smooth_surface"]):
+            lines.append(f"  {ui:10.4g} {fi:10.4f} {si:10.4f}")
+        fs, ms = self["adhesion_statistics"]["force_N"], self["adhesion_statistics"]["moment_N_m"]
+        lines.append(f"  adhesion force (median particle): mean {fs['mean']:.3g} N, 5/50/95 % "
+                     f"{fs['q05']:.3g}/{fs['q50']:.3g}/{fs['q95']:.3g} N; moment median {ms['q50']:.3g} N m")
+        half = self["u_star_half_m_s"]
+        lines.append(f"  u* at 50 % removal: {half:.3g} m/s" if half >= 0 else "  50 % removal not reached")
+        if result_file:
+            lines.append(f"  wrote {result_file}" + (f" and {plot}" if plot else "") + f" ({self['wall_time_s']:.1f} s)")
+        return lines
+
+    def _plot(self, path):
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+
+        from ..io import atomic_savefig
+        u = np.asarray(self["friction_velocity_m_s"])
+        frac, frac_s = np.asarray(self["fraction_remaining"]), np.asarray(self["fraction_remaining_smooth_surface"])
+        fig, ax = plt.subplots(figsize=(5, 3.6))
+        ax.semilogx(u[u > 0], frac[u > 0], label="rough surface")
+        ax.semilogx(u[u > 0], frac_s[u > 0], "--", label="smooth surface")
+        ax.set_xlabel("friction velocity u* (m/s)")
+        ax.set_ylabel(f"fraction remaining after {self['scene']['exposure_time']:g} s")
+        ax.set_ylim(0, 1.02)
+        ax.legend()
+        fig.tight_layout()
+        atomic_savefig(fig, path)
+        plt.close(fig)
+        return path

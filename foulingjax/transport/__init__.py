@@ -1,4 +1,4 @@
-"""Transport step (issue 3): Langevin dynamics of the particles."""
+"""Transport step: Langevin dynamics of the particles."""
 
 from .langevin import *  # noqa: F401,F403
 from .brownian import *  # noqa: F401,F403

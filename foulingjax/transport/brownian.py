@@ -1,4 +1,4 @@
-"""Overdamped Brownian dynamics normal to a wall (seed 000 backup: dX = F/gamma dt +
+"""Overdamped Brownian dynamics normal to a wall (Henry's perspective backup: dX = F/gamma dt +
 sqrt(2 D) dW), with hydrodynamic wall corrections and the Ito drift.
 
 For the gap h between a sphere of radius R and a plane, with the position-dependent
@@ -60,7 +60,7 @@ def check_bd_step(dt, energy_fn: Callable, d0, radius, kT, h_grid, wall_correcti
     return 1.0 / rate
 
 
-def bd_wall_run(h0, energy_fn: Callable, d0, radius, temperature, dt, n_steps, key, wall_correction=True,
+def bd_wall_run(key, h0, energy_fn: Callable, d0, radius, temperature, dt, n_steps, wall_correction=True,
                 ito_drift=True, h_floor=1e-10, n_keep=0, check=True):
     """Euler-Maruyama for the gap h of an ensemble (h0 of shape (n,)). energy_fn(h) in J.
     Returns (final h, kept samples of shape (n_keep, n) taken every n_steps // n_keep
@@ -118,7 +118,7 @@ def splitting_probability_exact(energy_fn, diffusivity_fn, h0, h_in, h_out, kT, 
     return float((tot - _np.interp(h0, hg, c)) / tot)
 
 
-def bd_splitting(h0, energy_fn, d0, radius, temperature, dt, n_steps, key, h_in, h_out, check=True):
+def bd_splitting(key, h0, energy_fn, d0, radius, temperature, dt, n_steps, h_in, h_out, check=True):
     """Fraction of an ensemble started at h0 absorbed at h_in (deposited) before h_out
     (escaped), Euler-Maruyama with wall-corrected D and the Ito drift. Returns
     (fraction deposited, fraction escaped, fraction undecided)."""

@@ -1,4 +1,4 @@
-"""Analytic laminar flow fields (issue 3 item 1): the fluid velocity seen by a colloid in
+"""Analytic laminar flow fields: the fluid velocity seen by a colloid in
 the Langevin/BD models when the flow is given, not solved.
 
 Every field is a pure function position (..., 3) -> velocity (..., 3), SI units, built

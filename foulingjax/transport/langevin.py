@@ -1,5 +1,5 @@
-"""Langevin transport of colloids (seed 000, "Equations of particle motions" and
-"one-point pdf" slides), first part of issue 3.
+"""Langevin transport of colloids (Henry's perspective, "Equations of particle motions" and
+"one-point pdf" slides), the first part of the transport model.
 
 Model (per component, fluid velocity seen U_s frozen over a step):
 
@@ -52,11 +52,12 @@ class LangevinParams(NamedTuple):
 
     @property
     def mass(self):
+        """Particle mass m = 4/3 pi R^3 rho_p (kg)."""
         return 4.0 / 3.0 * jnp.pi * self.radius**3 * self.particle_density
 
 
 def relaxation_time(p: LangevinParams):
-    """tau_p = m / (6 pi mu R) (Stokes drag; seed 000: rho_p d_p^2 / (18 mu))."""
+    """tau_p = m / (6 pi mu R) (Stokes drag; Henry's perspective: rho_p d_p^2 / (18 mu))."""
     return p.mass / (6.0 * jnp.pi * p.viscosity * p.radius)
 
 
@@ -74,7 +75,7 @@ def _phi3(r):
     return jnp.where(r < 1e-2, small, big)
 
 
-def exact_step(x, u, us, h, p: LangevinParams, key):
+def exact_step(key, x, u, us, h, p: LangevinParams):
     """One exact step of (x, U) (arrays of shape (..., dim)); returns (x', U')."""
     tau = relaxation_time(p)
     kt_m = BOLTZMANN * p.temperature / p.mass  # = K^2 tau / 2
@@ -97,13 +98,13 @@ def exact_step(x, u, us, h, p: LangevinParams, key):
     return mu_x + l11 * n1, mu_u + l21 * n1 + l22 * n2
 
 
-def run_exact(x0, u0, us_fn, h, n_steps, p: LangevinParams, key):
+def run_exact(key, x0, u0, us_fn, h, n_steps, p: LangevinParams):
     """Scan ``n_steps`` exact steps; us_fn(x) gives the fluid velocity seen (frozen over
     each step). x0, u0 of shape (n, dim). Returns the final (x, U)."""
 
     def body(carry, k):
         x, u = carry
-        return exact_step(x, u, us_fn(x), h, p, k), None
+        return exact_step(k, x, u, us_fn(x), h, p), None
 
     (x, u), _ = lax.scan(body, (x0, u0), jax.random.split(key, n_steps))
     return x, u
@@ -119,17 +120,17 @@ def _check_em_step(h, p):
     return tau
 
 
-def euler_maruyama_diffrax(x0, u0, us_fn, h, n_steps, p: LangevinParams, key):
+def euler_maruyama_diffrax(key, x0, u0, us_fn, h, n_steps, p: LangevinParams):
     """Euler-Maruyama through diffrax (additive noise on U only), one particle of
     dimension d per call (vmap for ensembles). Raises StabilityError for h >= 2 tau_p.
     (= :func:`solve_diffrax` with ``solver="euler"``.)"""
-    return solve_diffrax(x0, u0, us_fn, h, n_steps, p, key, "euler")
+    return solve_diffrax(key, x0, u0, us_fn, h, n_steps, p, "euler")
 
 
 DIFFRAX_SOLVERS = ("euler", "sra1", "shark")
 
 
-def solve_diffrax(x0, u0, us_fn, h, n_steps, p: LangevinParams, key, solver="euler", check=True):
+def solve_diffrax(key, x0, u0, us_fn, h, n_steps, p: LangevinParams, solver="euler", check=True):
     """The Langevin SDE through diffrax with a chosen solver, one particle per call
     (vmap for ensembles): ``euler`` (Euler-Maruyama, strong order 0.5 / weak 1), ``sra1``
     (Roessler's SRA1, additive noise, strong order 1.5 for additive noise) or ``shark``
@@ -197,7 +198,7 @@ def euler_maruyama_fast(x0, u0, us_fn, h, n_steps, p: LangevinParams, seed=0):
     return x, u
 
 
-def euler_maruyama_scan(x0, u0, us_fn, h, n_steps, p: LangevinParams, key):
+def euler_maruyama_scan(key, x0, u0, us_fn, h, n_steps, p: LangevinParams):
     """The same Euler-Maruyama scheme as :func:`euler_maruyama_diffrax`, hand-written in a
     ``lax.scan`` over the whole ensemble (x0, u0 of shape (n, d)): diffeqsolve's per-call
     overhead is avoided (``foulingjax bench langevin`` shows the difference). Same

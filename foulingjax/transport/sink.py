@@ -1,8 +1,8 @@
 """Perfect-sink deposition by Brownian dynamics: the transport-limited references that
-the energy-balance deposition observables are normalised by (issue 3 item 8).
+the energy-balance deposition observables are normalised by.
 
 Both simulators follow point-particle centres with the overdamped Brownian-dynamics step
-of seed 000 (backup slides: dX = U_fluid dt + F/gamma dt + sqrt(2 D) dW, here with no
+of Henry's perspective (backup slides: dX = U_fluid dt + F/gamma dt + sqrt(2 D) dW, here with no
 interaction force: every particle that touches the wall deposits). The wall is an
 absorbing boundary; a particle is also absorbed, with the Brownian-bridge probability
 exp(-g0 g1 / (D dt)) (g0, g1 the gaps before and after the step, locally planar wall),
@@ -37,7 +37,7 @@ interaction zone*; it deposits with probability P = kappa sqrt(pi dt / D) (Erban
 Chapman 2007, Phys. Biol. 4, 16: the probability, at each arrival of a Gaussian-step BD,
 that reproduces the Robin constant kappa to leading order in dt; P must stay well below 1:
 refused above 0.3) and is otherwise reflected back into the flow. The energy balance of
-seed 000 gives kappa: the one-way thermal flux of Brownian particles through a plane per
+Henry's perspective gives kappa: the one-way thermal flux of Brownian particles through a plane per
 unit concentration is v_th = sqrt(kT / (2 pi m)) (flux-weighted Maxwellian), of which
 the fraction exp(-E_b/kT) carries enough wall-normal kinetic energy to cross the barrier
 (:func:`foulingjax.deposition.attachment_probability`), so kappa = exp(-E_b/kT) v_th
@@ -72,6 +72,20 @@ __all__ = ["SinkResult", "shear_sink_bd", "leveque_mean_flux", "happel_sink_bd",
 
 
 class SinkResult(NamedTuple):
+    """Result of :func:`shear_sink_bd` and :func:`happel_sink_bd`.
+
+    Attributes:
+        captured: bool per particle (n,), deposited on the wall or the grain.
+        position: per particle, the x at capture (shear, m) or the polar angle at capture
+            (Happel, rad, measured from +z, the flow direction); 0 where not captured.
+        in_flight: particles neither captured nor gone after the last step (counted as not captured).
+        fraction: captured / injected.
+        fraction_se: binomial standard error of ``fraction``.
+        steps: steps taken (a whole number of chunks).
+        value: shear: mean flux / c0 over 0 < x < L (m/s); Happel: the single-collector efficiency eta_0.
+        value_se: standard error of ``value``.
+    """
+
     captured: np.ndarray      # bool per particle
     position: np.ndarray      # x at capture (shear) or polar angle at capture (Happel)
     in_flight: int            # particles neither captured nor gone after the last step
@@ -321,7 +335,7 @@ def happel_sink_bd(key, n, particle_radius, collector_radius, porosity, approach
     normal and tangential flow velocities f1 f2 v_n and f3 v_t, settling and colloidal
     forces through the mobilities f1 (normal) and f4 (tangential), diffusivity
     D0 [f1 n n + f4 (I - n n)] with its Ito drift D0 (f1' + 2 (f1 - f4) / r) n.
-    ``hamaker`` (J): retarded sphere-plate van der Waals attraction (Gregory 1981, seed 000
+    ``hamaker`` (J): retarded sphere-plate van der Waals attraction (Gregory 1981, Henry's perspective
     form, lambda = 100 nm) as a normal force. With either, the sink sits at the gap
     ``capture_gap`` (default 1 nm, the primary-minimum region; with retardation and
     without attraction a particle never reaches contact, the mobility vanishing there).

@@ -1,4 +1,4 @@
-"""Homogeneous-turbulence fluid velocity seen (seed 000, one-point PDF approach,
+"""Homogeneous-turbulence fluid velocity seen (Henry's perspective, one-point PDF approach,
 Langevin equations of the particle and of the fluid velocity seen):
 
     dx = U dt
@@ -8,7 +8,7 @@ Langevin equations of the particle and of the fluid velocity seen):
 per velocity component, with T_L* the Lagrangian time scale of the fluid seen by the
 particle and sigma^2 the variance of the fluid velocity fluctuations (homogeneous,
 isotropic turbulence: the drift A = -(U_s - <U_f>)/T_L* and diffusion B = sqrt(2 sigma^2 /
-T_L*) of seed 000's dU_s = A dt + B dW). Crossing-trajectory corrections to T_L* (Csanady)
+T_L*) of Henry's dU_s = A dt + B dW). Crossing-trajectory corrections to T_L* (Csanady)
 are the user's choice of ``lagrangian_time``.
 
 The system is linear with additive noise, so one step of any length is exact:
@@ -75,7 +75,7 @@ def turbulent_transition(p: TurbulenceParams, h):
     return Phi, L, c
 
 
-def exact_turbulent_step(y, p: TurbulenceParams, h, key, trans=None):
+def exact_turbulent_step(key, y, p: TurbulenceParams, h, trans=None):
     """One exact step of (x, U, U_s) arrays of shape (..., 3 [state], d [components]) ...
     here y has shape (n, 3, d): per particle, the three state variables by d components."""
     Phi, L, c = turbulent_transition(p, h) if trans is None else trans
@@ -87,12 +87,12 @@ def exact_turbulent_step(y, p: TurbulenceParams, h, key, trans=None):
     return yn + jnp.asarray([0.0, 1.0, 1.0])[None, :, None] * mu + c[None, :, None] * (mu * h)
 
 
-def run_turbulent(y0, p: TurbulenceParams, h, n_steps, key):
+def run_turbulent(key, y0, p: TurbulenceParams, h, n_steps):
     """Scan ``n_steps`` exact steps; returns the final state (n, 3, d)."""
     trans = turbulent_transition(p, h)
 
     def body(y, k):
-        return exact_turbulent_step(y, p, h, k, trans), None
+        return exact_turbulent_step(k, y, p, h, trans), None
 
     y, _ = jax.lax.scan(body, y0, jax.random.split(key, n_steps))
     return y

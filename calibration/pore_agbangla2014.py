@@ -1,31 +1,31 @@
-"""Seed 001 pore clogging, side by side (issue 5 item 9): each quantitative statement of the
-seed's text (calibration/data/seed001_pore_statements.csv, with where it is stated) next
+"""Agbangla et al. (2014) pore clogging, side by side: each quantitative statement of the
+seed's text (calibration/data/agbangla2014_pore_statements.csv, with where it is stated) next
 to this model's value from the pore scene (`run_pore_clogging`, float32 as the tests run
-it), over one or more random draws (the seed averages three).
+it), over one or more random draws (the paper averages three).
 
-Time scale. The seed's first adhesive capture, V_inj = 0.45 at every phi_0, is "the
+Time scale. The paper's first adhesive capture, V_inj = 0.45 at every phi_0, is "the
 duration required for a particle following a critical trajectory to move from the inlet
 to one of the pore corners". In this scene's flow the fastest force-free particle from
 the injection slab reaches a wall at V_inj = 0.92-1.02 (`kinematic_first_capture`, from
-x = 3a and x = a), about twice that. So the seed's V_inj runs about twice as fast as
-U t / L with L the 20.16 a from the inlet to the pore that this scene takes (the seed's
+x = 3a and x = a), about twice that. So the paper's V_inj runs about twice as fast as
+U t / L with L the 20.16 a from the inlet to the pore that this scene takes (the paper's
 geometry figure is missing: its pore may sit nearer the inlet, or its L be the
 40.32 a domain length). Each statement at a stated V_inj is therefore read twice: at the
 seed's V_inj and at c x V_inj, c = our kinematic first capture / 0.45.
 
-Fluid model. The seed's k/k0 is a Stokes-flow (FCM) permeability; the coupled runs' is
+Fluid model. The paper's k/k0 is a Stokes-flow (FCM) permeability; the coupled runs' is
 the mesh-scale Darcy one, which charges an attached particle 16-27x less than Stokes
 flow in open fluid (`single_particle_resistance`). The last column therefore puts each
 deposit snapshot of our runs in Stokes flow (`stokes_grid`, FCM resistance problem:
 fixed particles only, the suspended ones carry no force there): what is left between
-that column and the seed is the deposit (how many, where), not the fluid model.
+that column and the paper is the deposit (how many, where), not the fluid model.
 
-    python calibration/pore_seed001.py                 # all cases, draw 0 (~12 min, 2-core CPU)
-    python calibration/pore_seed001.py --seeds 0,1,2 --cases adhesive
-    python calibration/pore_seed001.py --json-out seed001_compare.json
-    python calibration/pore_seed001.py --fluid stokes  # particles in the Stokes flow round the deposit
-    python calibration/pore_seed001.py --fluid stokes --seeds 1,2 --phi 0.1 --f 0,10  # two more draws, 10 %
-    python calibration/pore_seed001.py --per-particle  # one attached particle: Darcy vs Stokes resistance
+    python calibration/pore_agbangla2014.py                 # all cases, draw 0 (~12 min, 2-core CPU)
+    python calibration/pore_agbangla2014.py --seeds 0,1,2 --cases adhesive
+    python calibration/pore_agbangla2014.py --json-out agbangla_compare.json
+    python calibration/pore_agbangla2014.py --fluid stokes  # particles in the Stokes flow round the deposit
+    python calibration/pore_agbangla2014.py --fluid stokes --seeds 1,2 --phi 0.1 --f 0,10  # two more draws, 10 %
+    python calibration/pore_agbangla2014.py --per-particle  # one attached particle: Darcy vs Stokes resistance
 
 Prints one JSON line per case as it finishes, then a markdown table.
 """
@@ -38,7 +38,7 @@ import os
 import numpy as np
 
 HERE = os.path.dirname(os.path.abspath(__file__))
-STATEMENTS = os.path.join(HERE, "data", "seed001_pore_statements.csv")
+STATEMENTS = os.path.join(HERE, "data", "agbangla2014_pore_statements.csv")
 
 # (phi_0, F_pp = F_pw in F_h, V_inj to run to, snapshots: the deposit is put in Stokes
 # flow at each, so they fall on the V_inj the statements are read at: every 0.2 for
@@ -115,7 +115,7 @@ def _fmt(vals, nd=2):
 
 
 def compare(st, runs, c):
-    """Rows (statement, seed value, ours at the seed's V_inj, ours at c x V_inj, the
+    """Rows (statement, seed value, ours at the paper's V_inj, ours at c x V_inj, the
     deposit's Stokes k/k0 (or k0/k - 1) at c x V_inj)."""
     def sel(phi, f):
         return [r for r in runs if abs(r["phi_0"] - phi) < 1e-9 and r["f"] == f]
@@ -226,7 +226,7 @@ def main(argv=None):
                                  | {"attached_at": {x: at(r, x) for x in (0.8, 1, 1.6, 2, 3, 4) if at(r, x)}}),
                       flush=True)
     rows = compare(st, runs, c)
-    print("\n| seed 001 statement | seed | ours at the seed's V_inj | ours at c x V_inj "
+    print("\n| Agbangla et al. (2014) statement | seed | ours at the paper's V_inj | ours at c x V_inj "
           "| our deposit in Stokes flow, at c x V_inj |")
     print("| --- | --- | --- | --- | --- |")
     for row in rows:

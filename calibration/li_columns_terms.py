@@ -1,0 +1,90 @@
+"""Which terms of the physical column model the Li curves require: each term is switched
+off in turn (its parameter held at the value that removes it) and the shared parameters
+re-fitted to the breakthrough-elution curves and retention profiles of all 18 columns,
+warm-started from the full fit; the loss in fit is then judged by a likelihood-ratio
+test and by information criteria.
+
+The objective's chi2 is a weighted sum of squares whose reduced value at the full fit
+is above 1 (the error model understates the scatter between replicates), so the
+likelihood-ratio statistic is also given scaled by the full fit's reduced chi2 (the
+quasi-likelihood form): a term is required when the scaled statistic exceeds 3.84
+(chi2, 1 degree of freedom, 5 %; conservative where the held value is a bound, for
+which the reference is the 50:50 mixture of chi2_0 and chi2_1, 2.71). AIC = chi2_s + 2 p
+and BIC = chi2_s + p ln n on the scaled chi2.
+
+Run:  python calibration/li_columns_terms.py [--maxiter 8] [--terms p_contact,...]
+Writes calibration/results/li_columns_terms.json.
+"""
+
+import argparse
+import json
+import math
+import sys
+import time
+from pathlib import Path
+
+import jax
+import jax.numpy as jnp
+
+jax.config.update("jax_enable_x64", True)
+
+from foulingjax.column.curves import load_curves  # noqa: E402
+from foulingjax.column.fit import CurveObjective, fit_physical  # noqa: E402
+from foulingjax.column.models import PHYSICAL_PARAMETERS, PhysicalNumerics  # noqa: E402
+
+# the value of each parameter that switches its term off (its lower bound, where the
+# term's rate or width vanishes against the others)
+OFF = {
+    "p_contact": ("attachment at grain contacts while surface-associated", 1e-6),
+    "zeta_spread": ("charge heterogeneity between particles", 0.01),
+    "surface_velocity": ("transport of surface-associated colloids (immobile instead)", 1e-3),
+    "escape_prefactor": ("release from the secondary minimum", 1e-8),
+    "coverage": ("surface roughness (nearly smooth collector)", 1e-4),
+}
+
+HERE = Path(__file__).parent
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--maxiter", type=int, default=8)
+    ap.add_argument("--terms", default=",".join(OFF))
+    ap.add_argument("--n-cells", type=int, default=100)
+    ap.add_argument("--out", default=str(HERE / "results" / "li_columns_terms.json"))
+    a = ap.parse_args(argv)
+    full = json.loads((HERE / "results" / "li_columns_btec_rp.json").read_text())["physical"]
+    obj = CurveObjective(load_curves(), n_cells=a.n_cells)
+    num = PhysicalNumerics()
+    n, p_full = full["n_data"], len(PHYSICAL_PARAMETERS)
+    # the full fit's chi2 at this grid, recomputed so that both sides use the same code
+    v = {k: jnp.asarray(x) for k, x in full["values"].items()}
+    chi2_full = float(jnp.sum(obj.residuals_physical(v, num) ** 2))
+    scale = max(chi2_full / (n - p_full), 1.0)
+    rows = []
+    out = {"full": {"values": full["values"], "chi2": chi2_full, "n_data": n, "n_parameters": p_full,
+                    "reduced_chi2": chi2_full / (n - p_full)}, "terms": rows, "maxiter": a.maxiter}
+    for name in [t for t in a.terms.split(",") if t]:
+        what, off = OFF[name]
+        t0 = time.perf_counter()
+        r = fit_physical(obj, start={k: x for k, x in full["values"].items() if k != name}, fixed={name: off},
+                         numerics=num, maxiter=a.maxiter,
+                         progress=lambda it, c: print(f"{name} off, iteration {it}: chi2 {c:.2f}", file=sys.stderr,
+                                                      flush=True))
+        d = r["chi2"] - chi2_full
+        ds = d / scale
+        rows.append({"term": name, "what": what, "held_at": off, "chi2": r["chi2"], "delta_chi2": d,
+                     "delta_chi2_scaled": ds, "required": bool(ds > 3.84),
+                     "delta_aic": ds - 2.0, "delta_bic": ds - math.log(n), "iterations": r["iterations"],
+                     "converged": r["converged"], "values": r["values"], "wall_time_s": time.perf_counter() - t0})
+        print(json.dumps(rows[-1]), file=sys.stderr, flush=True)
+        Path(a.out).write_text(json.dumps(out, indent=1))
+    Path(a.out).parent.mkdir(parents=True, exist_ok=True)
+    Path(a.out).write_text(json.dumps(out, indent=1))
+    print(f"{'term':18s} {'delta chi2':>11s} {'scaled':>8s} {'dAIC':>8s} {'dBIC':>8s}  required")
+    for row in rows:
+        print(f"{row['term']:18s} {row['delta_chi2']:11.1f} {row['delta_chi2_scaled']:8.1f} {row['delta_aic']:8.1f} "
+              f"{row['delta_bic']:8.1f}  {'yes' if row['required'] else 'no'}")
+
+
+if __name__ == "__main__":
+    main()
