@@ -39,6 +39,7 @@ from typing import Any, NamedTuple
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 from jax import lax
 
 from ..constants import (
@@ -52,7 +53,7 @@ from . import vdw as _vdw
 __all__ = [
     "DLVOParams", "DLVOModel", "VDW_LAWS", "EDL_LAWS", "GEOMETRIES",
     "vdw_energy", "edl_energy", "born_energy", "dlvo_energy", "dlvo_components",
-    "Barrier", "find_barrier", ]
+    "Barrier", "find_barrier", "PARAM_RANGES", "check_params", "params_valid", ]
 
 VDW_LAWS = ("hamaker", "gregory", "czarnecki", "gregory-czarnecki", "gregory-1981")
 EDL_LAWS = ("lsa", "hhf", "bell", "bell-ohshima")
@@ -107,6 +108,75 @@ class DLVOParams(NamedTuple):
     def second_radius(self):
         """Radius of the second sphere (m) for sphere-sphere: ``radius2``, or ``radius`` when that is None."""
         return self.radius if self.radius2 is None else self.radius2
+
+
+#: The allowed range of each :class:`DLVOParams` field (interval, unit): outside it the
+#: kernels' formulas lose their meaning (a negative radius, a zero ionic strength, a
+#: temperature of 0 K) and would return a finite but meaningless energy.
+PARAM_RANGES = {
+    "radius": ("(0, 1)", "m"),
+    "hamaker": ("(-1e-17, 1e-17)", "J"),
+    "zeta_particle": ("[-1, 1]", "V"),
+    "zeta_surface": ("[-1, 1]", "V"),
+    "ionic_strength": ("(0, 1e4]", "mol/m^3"),
+    "valence": ("[1, 4]", ""),
+    "temperature": ("(0, 1e4]", "K"),
+    "permittivity": ("[1, 1000]", ""),
+    "retardation_wavelength": ("(0, 1]", "m"),
+    "radius2": ("(0, 1)", "m"),
+}
+
+
+def _interval(text):
+    from ..declare import Interval
+    return Interval(text)
+
+
+def _is_concrete(x):
+    return not isinstance(x, jax.core.Tracer)
+
+
+def check_params(p: DLVOParams):
+    """Raise a ValueError naming the first field of ``p`` outside :data:`PARAM_RANGES`
+    (its range, unit and value). Traced values (inside ``jit``, ``grad``, ``vmap``) are
+    not checked here: :func:`params_valid` turns them into NaN outputs instead.
+
+    Returns:
+        ``p`` unchanged.
+    """
+    for name, (rng, unit) in PARAM_RANGES.items():
+        v = getattr(p, name)
+        if v is None or not _is_concrete(v):
+            continue
+        a = np.asarray(v, dtype=float)
+        iv = _interval(rng)
+        if a.size == 0 or not all(iv.contains(float(x)) for x in a.ravel()):
+            bad = next((float(x) for x in a.ravel() if not iv.contains(float(x))), None)
+            raise ValueError(f"{name} must be in {rng}{' ' + unit if unit else ''}; got {bad!r}")
+    return p
+
+
+def params_valid(p: DLVOParams):
+    """Whether every field of ``p`` lies in its range (a traced boolean; elementwise for
+    batched fields), for NaN-propagation inside ``jit``."""
+    ok = True
+    for name, (rng, _) in PARAM_RANGES.items():
+        v = getattr(p, name)
+        if v is None:
+            continue
+        iv = _interval(rng)
+        x = jnp.asarray(v)
+        lo = (x >= iv.lo) if iv.lo_closed else (x > iv.lo)
+        hi = (x <= iv.hi) if iv.hi_closed else (x < iv.hi)
+        ok = ok & lo & hi & jnp.isfinite(x)
+    return ok
+
+
+def _guard(p, value):
+    """``value`` where the parameters are valid, NaN where they are not; raises outside
+    jit (concrete parameters)."""
+    check_params(p)
+    return jnp.where(params_valid(p), value, jnp.nan)
 
 
 @dataclass(frozen=True)
@@ -185,16 +255,20 @@ def born_energy(h, p: DLVOParams, model: DLVOModel):
 
 
 def dlvo_components(h, p: DLVOParams, model: DLVOModel = DLVOModel()):
-    """Dict of energies in J: ``vdw``, ``edl``, ``born``, ``total``."""
-    uv = vdw_energy(h, p, model)
-    ue = edl_energy(h, p, model)
-    ub = born_energy(h, p, model)
+    """Dict of energies in J: ``vdw``, ``edl``, ``born``, ``total``. Parameters outside
+    :data:`PARAM_RANGES` raise a ValueError (concrete values) or give NaN (traced)."""
+    check_params(p)
+    uv = _guard(p, vdw_energy(h, p, model))
+    ue = _guard(p, edl_energy(h, p, model))
+    ub = _guard(p, born_energy(h, p, model))
     return {"vdw": uv, "edl": ue, "born": ub, "total": uv + ue + ub}
 
 
 def dlvo_energy(h, p: DLVOParams, model: DLVOModel = DLVOModel()):
-    """Total DLVO energy in J (vdW + EDL (+ Born))."""
-    return vdw_energy(h, p, model) + edl_energy(h, p, model) + born_energy(h, p, model)
+    """Total DLVO energy in J (vdW + EDL (+ Born)). Parameters outside
+    :data:`PARAM_RANGES` raise a ValueError (concrete values) or give NaN (traced)."""
+    check_params(p)
+    return _guard(p, vdw_energy(h, p, model) + edl_energy(h, p, model) + born_energy(h, p, model))
 
 
 class Barrier(NamedTuple):
@@ -273,9 +347,30 @@ def _implicit_location(u_fn, hs, active):
     return hs + corr
 
 
-@partial(jax.jit, static_argnames=("model", "points", "refine_iters"))
 def find_barrier(p: DLVOParams, model: DLVOModel = DLVOModel(), h_min=None, h_max=None,
                  points=400, refine_iters=40) -> Barrier:
+    """Energy barrier and secondary minimum of the DLVO profile (module docstring).
+
+    ``h_min`` defaults to ``model.h_floor`` (z0); the scan extends to
+    max(h_max, 50 Debye lengths, 1000 h_min). Jittable with ``model``, ``points`` and
+    ``refine_iters`` static; differentiable in every field of ``p``.
+
+    Raises:
+        ValueError: outside ``jit``, a field of ``p`` outside :data:`PARAM_RANGES`, fewer
+            than 10 ``points`` or a non-positive ``h_max``. Inside ``jit`` such
+            parameters give NaN energies and locations and no barrier.
+    """
+    check_params(p)
+    if int(points) < 10:
+        raise ValueError(f"points must be an integer >= 10; got {points!r}")
+    if h_max is not None and _is_concrete(h_max) and not (np.isfinite(h_max) and h_max > 0):
+        raise ValueError(f"h_max must be a positive number (m); got {h_max!r}")
+    return _find_barrier(p, model, h_min, h_max, points, refine_iters)
+
+
+@partial(jax.jit, static_argnames=("model", "points", "refine_iters"))
+def _find_barrier(p: DLVOParams, model: DLVOModel = DLVOModel(), h_min=None, h_max=None,
+                  points=400, refine_iters=40) -> Barrier:
     """Energy barrier and secondary minimum of the DLVO profile (module docstring).
 
     ``h_min`` defaults to ``model.h_floor`` (z0); the scan extends to
@@ -339,7 +434,9 @@ def find_barrier(p: DLVOParams, model: DLVOModel = DLVOModel(), h_min=None, h_ma
     h_m = lax.stop_gradient(jnp.where(has_sec, jnp.exp(u_min), h_b))
     sec = jnp.where(has_sec, u_fn(h_m), 0.0)
     h_m_out = _implicit_location(u_fn, h_m, has_sec)
-    return Barrier(barrier=barrier, barrier_h=h_b_out, has_barrier=has_barrier,
-                   barrier_at_contact=has_barrier & at_contact,
-                   secondary_min=sec, secondary_min_h=h_m_out, has_secondary_min=has_sec,
+    ok = params_valid(psg)
+    nan = lambda x: jnp.where(ok, x, jnp.nan)  # noqa: E731  (traced invalid input: NaN, never a finite default)
+    return Barrier(barrier=nan(barrier), barrier_h=nan(h_b_out), has_barrier=has_barrier & ok,
+                   barrier_at_contact=has_barrier & at_contact & ok,
+                   secondary_min=nan(sec), secondary_min_h=nan(h_m_out), has_secondary_min=has_sec & ok,
                    energy_at_contact=u_fn(jnp.exp(lax.stop_gradient(lo))))
