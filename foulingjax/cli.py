@@ -725,7 +725,6 @@ def cmd_run_column(a):
 
     scene = _declared_scene(a, ColumnScene, "run column")
     _jax(False)
-    from .io import write_h5
     from .scenes.column import run_column
 
     curves_values = None
@@ -764,57 +763,13 @@ def cmd_run_column(a):
     res["wall_time_s"] = time.perf_counter() - t0
     res["model"] = ("Tufenkji-Elimelech eta0 + energy-balance attachment on a rough collector (Henry's perspective) "
                     "+ clean-bed filtration")
-    cond = {k: ("None" if v is None else v) for k, v in res["conditions"].items()}
-    write_h5(a.out, {**{k: v for k, v in res.items() if k != "conditions"}, "conditions": cond})
+    res.to_hdf5(a.out)
     if a.plot:
-        import matplotlib
-
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
-
-        fig, ax = plt.subplots(figsize=(5, 3.6))
-        ax.semilogy(res["ionic_strength_mM"], res["alpha"], "o-", label="rough collector")
-        ax.semilogy(res["ionic_strength_mM"], np.maximum(res["alpha_smooth"], 1e-300), "s--",
-                    label="smooth collector")
-        ax.set_xlabel("ionic strength (mM)")
-        ax.set_ylabel("attachment efficiency alpha")
-        ax.legend()
-        fig.tight_layout()
-        fig.savefig(a.plot, dpi=120)
-        plt.close(fig)
-        if "curves" in res:
-            from .io import atomic_savefig
-
-            fig, (b1, b2) = plt.subplots(1, 2, figsize=(9, 3.6))
-            for rec in res["curves"]:
-                lg = [np.nan if x is None else x for x in rec["btec"]["log10_c_c0"]]
-                b1.plot(rec["btec"]["pore_volumes"], lg, label=f"{rec['IS_mM']:g} mM")
-                b2.plot(np.array(rec["rp"]["depth_m"]) * 100, rec["rp"]["log10_retained_per_segment"], "o-")
-            b1.set_ylim(-6, 0.2)
-            b1.set_xlabel("pore volumes")
-            b1.set_ylabel("log10 C/C0")
-            b1.legend(fontsize=8)
-            b2.set_xlabel("depth (cm)")
-            b2.set_ylabel("log10 retained per 2-cm segment")
-            fig.tight_layout()
-            atomic_savefig(fig, str(a.plot).rsplit(".", 1)[0] + "_curves.png")
-            plt.close(fig)
+        res.plot(a.plot)
     if a.json:
-        print(json.dumps(_strict_json({k: res[k] for k in ("ionic_strength_mM", "eta0", "alpha", "c_c0_plateau",
-                                              "alpha_smooth", "c_c0_plateau_smooth", "barrier_smooth_kT",
-                                              "zeta_colloid_mV", "zeta_collector_mV", "eta_D", "eta_I",
-                                              "eta_G", "conditions", "wall_time_s")}
-                         | {"result_file": a.out, "plot": a.plot or None}
-                         | ({"curves": res["curves"]} if "curves" in res else {}))))
+        print(json.dumps(_strict_json(res.contract(a.out, a.plot))))
     else:
-        print(f"column: d_p = {scene.colloid_diameter:.3g} m, d_c = {scene.collector_diameter:.3g} m, "
-              f"porosity {scene.porosity}, v = {scene.velocity} m/day, L = {scene.length} m; eta0 = "
-              f"{res['eta0'][0]:.4g} (D {res['eta_D']:.3g}, I {res['eta_I']:.3g}, G {res['eta_G']:.3g})")
-        print(f"  {'IS (mM)':>8s} {'alpha':>11s} {'alpha smooth':>13s} {'barrier kT':>11s} {'C/C0':>9s}")
-        for i in range(len(res["alpha"])):
-            print(f"  {res['ionic_strength_mM'][i]:8.3g} {res['alpha'][i]:11.4g} {res['alpha_smooth'][i]:13.4g} "
-                  f"{res['barrier_smooth_kT'][i]:11.4g} {res['c_c0_plateau'][i]:9.4g}")
-        print(f"  wrote {a.out}" + (f" and {a.plot}" if a.plot else "") + f" ({res['wall_time_s']:.1f} s)")
+        print("\n".join(res.summary(a.out, a.plot)))
     return 0
 
 

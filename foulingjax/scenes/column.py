@@ -27,6 +27,7 @@ import jax
 from ..constants import to_kT
 from ..deposition import column_c_c0, log_attachment_efficiency_rough, tufenkji_elimelech_eta0
 from ..declare import param, validate
+from ..simulation import SceneResult
 from ..interactions.dlvo import EDL_LAWS, VDW_LAWS, DLVOModel, DLVOParams, find_barrier
 from ..roughness import Roughness, make_draws, mean_asperity_count, poisson_cap
 
@@ -164,7 +165,14 @@ def attachment_curve(params, model, asperity_radius, coverage, realizations=8, n
 
 def run_column(scene: ColumnScene, progress=None):
     """Per ionic strength: eta0 (and its D/I/G parts), alpha on the smooth and the rough
-    collector, the smooth barrier, and the plateau C/C0 (rough). Returns a dict of lists."""
+    collector, the smooth barrier, and the plateau C/C0 (rough).
+
+    Returns:
+        :class:`ColumnResult` (lists per ionic strength: ``ionic_strength_mM``, ``eta0``,
+        ``alpha``, ``alpha_smooth``, ``c_c0_plateau``, ``c_c0_plateau_smooth``,
+        ``barrier_smooth_kT``, ``zeta_colloid_mV``, ``zeta_collector_mV``; ``eta_D``,
+        ``eta_I``, ``eta_G``; ``conditions``).
+    """
     scene.validate()
     model = DLVOModel(vdw=scene.vdw, edl=scene.edl)
     U = scene.porosity * scene.velocity / 86400.0
@@ -197,4 +205,76 @@ def run_column(scene: ColumnScene, progress=None):
     rows["eta_D"], rows["eta_I"], rows["eta_G"] = (float(eta["eta_D"]), float(eta["eta_I"]),
                                                    float(eta["eta_G"]))
     rows["conditions"] = dataclasses.asdict(scene)
-    return rows
+    return ColumnResult(rows)
+
+
+class ColumnResult(SceneResult):
+    """Result of :func:`run_column` (a dict; see there for the keys), with ``curves``
+    added where breakthrough curves and retention profiles were predicted."""
+
+    KEYS = ("ionic_strength_mM", "eta0", "alpha", "c_c0_plateau", "alpha_smooth", "c_c0_plateau_smooth",
+            "barrier_smooth_kT", "zeta_colloid_mV", "zeta_collector_mV", "eta_D", "eta_I", "eta_G", "conditions",
+            "wall_time_s")
+
+    def contract(self, result_file=None, plot=None):
+        """The JSON record of ``foulingjax run column --json``."""
+        return ({k: self[k] for k in self.KEYS} | {"result_file": result_file, "plot": plot or None}
+                | ({"curves": self["curves"]} if "curves" in self else {}))
+
+    def h5_tree(self):
+        """The HDF5 tree (conditions with None written as "None")."""
+        cond = {k: ("None" if v is None else v) for k, v in self["conditions"].items()}
+        return {**{k: v for k, v in self.items() if k != "conditions"}, "conditions": cond}
+
+    def summary(self, result_file=None, plot=None):
+        """The text report of the command line, as a list of lines."""
+        c = self["conditions"]
+        lines = [f"column: d_p = {c['colloid_diameter']:.3g} m, d_c = {c['collector_diameter']:.3g} m, "
+                 f"porosity {c['porosity']}, v = {c['velocity']} m/day, L = {c['length']} m; eta0 = "
+                 f"{self['eta0'][0]:.4g} (D {self['eta_D']:.3g}, I {self['eta_I']:.3g}, G {self['eta_G']:.3g})",
+                 f"  {'IS (mM)':>8s} {'alpha':>11s} {'alpha smooth':>13s} {'barrier kT':>11s} {'C/C0':>9s}"]
+        for i in range(len(self["alpha"])):
+            lines.append(f"  {self['ionic_strength_mM'][i]:8.3g} {self['alpha'][i]:11.4g} "
+                         f"{self['alpha_smooth'][i]:13.4g} {self['barrier_smooth_kT'][i]:11.4g} "
+                         f"{self['c_c0_plateau'][i]:9.4g}")
+        if result_file:
+            lines.append(f"  wrote {result_file}" + (f" and {plot}" if plot else "")
+                         + f" ({self['wall_time_s']:.1f} s)")
+        return lines
+
+    def _plot(self, path):
+        """alpha against ionic strength (rough and smooth); with ``curves`` also
+        PATH_curves.png (BTEC and RP per ionic strength)."""
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+        import numpy as np
+
+        from ..io import atomic_savefig
+        fig, ax = plt.subplots(figsize=(5, 3.6))
+        ax.semilogy(self["ionic_strength_mM"], self["alpha"], "o-", label="rough collector")
+        ax.semilogy(self["ionic_strength_mM"], np.maximum(self["alpha_smooth"], 1e-300), "s--",
+                    label="smooth collector")
+        ax.set_xlabel("ionic strength (mM)")
+        ax.set_ylabel("attachment efficiency alpha")
+        ax.legend()
+        fig.tight_layout()
+        atomic_savefig(fig, path)
+        plt.close(fig)
+        if "curves" in self:
+            fig, (b1, b2) = plt.subplots(1, 2, figsize=(9, 3.6))
+            for rec in self["curves"]:
+                lg = [np.nan if x is None else x for x in rec["btec"]["log10_c_c0"]]
+                b1.plot(rec["btec"]["pore_volumes"], lg, label=f"{rec['IS_mM']:g} mM")
+                b2.plot(np.array(rec["rp"]["depth_m"]) * 100, rec["rp"]["log10_retained_per_segment"], "o-")
+            b1.set_ylim(-6, 0.2)
+            b1.set_xlabel("pore volumes")
+            b1.set_ylabel("log10 C/C0")
+            b1.legend(fontsize=8)
+            b2.set_xlabel("depth (cm)")
+            b2.set_ylabel("log10 retained per 2-cm segment")
+            fig.tight_layout()
+            atomic_savefig(fig, str(path).rsplit(".", 1)[0] + "_curves.png")
+            plt.close(fig)
+        return path
