@@ -9,14 +9,14 @@ a the constant acceleration (gravity and buoyancy). Two integrators:
 
 * :func:`exact_step` integrates the linear relaxation exactly over a step (the
   exponential integrator of the Minier-Peirano / Ermak-Buckholz type): the mean of
-  (x, U) is propagated with exp(-h/tau_p) and the Gaussian increment has the exact
-  joint covariance. It is stable for any h / tau_p and reduces to Brownian dynamics
-  dx = U_s h + a tau_p h + sqrt(2 D h) N, D = k_B T tau_p / m, as h / tau_p -> inf.
+  (x, U) is propagated with exp(-dt/tau_p) and the Gaussian increment has the exact
+  joint covariance. It is stable for any dt / tau_p and reduces to Brownian dynamics
+  dx = U_s dt + a tau_p dt + sqrt(2 D dt) N, D = k_B T tau_p / m, as dt / tau_p -> inf.
   It assumes additive noise and U_s, a constant over the step (exact for uniform flow;
-  first order in h where U_s varies along the path).
+  first order in dt where U_s varies along the path).
 * :func:`euler_maruyama_diffrax` solves the same SDE with diffrax's Euler-Maruyama
   (``diffrax.Euler`` on a MultiTerm(ODETerm, ControlTerm)); explicit, so it requires
-  h < 2 tau_p and raises otherwise, naming the step and the limit.
+  dt < 2 tau_p and raises otherwise, naming the step and the limit.
 
 Ensembles are vmapped over particles; :func:`run_exact` scans a fixed number of steps
 and returns only the final state (long runs should stream observables, not store paths).
@@ -67,7 +67,7 @@ def diffusivity(p: LangevinParams):
 
 
 def _phi3(r):
-    """h - 2 tau (1 - e^{-r}) + tau/2 (1 - e^{-2r}) divided by tau, r = h/tau, without
+    """dt - 2 tau (1 - e^{-r}) + tau/2 (1 - e^{-2r}) divided by tau, r = dt/tau, without
     cancellation: r^3/3 - r^4/4 + 7 r^5/60 for small r."""
     big = r + 2.0 * jnp.expm1(-r) - 0.5 * jnp.expm1(-2.0 * r)
     rs = jnp.minimum(r, 1e-2)
@@ -75,16 +75,16 @@ def _phi3(r):
     return jnp.where(r < 1e-2, small, big)
 
 
-def exact_step(key, x, u, us, h, p: LangevinParams):
+def exact_step(key, x, u, us, dt, p: LangevinParams):
     """One exact step of (x, U) (arrays of shape (..., dim)); returns (x', U')."""
     tau = relaxation_time(p)
     kt_m = BOLTZMANN * p.temperature / p.mass  # = K^2 tau / 2
-    r = h / tau
+    r = dt / tau
     e1 = -jnp.expm1(-r)            # 1 - e^{-r}
     e2 = -jnp.expm1(-2.0 * r)      # 1 - e^{-2r}
     vinf = us + p.acceleration * tau
     mu_u = vinf + (u - vinf) * (1.0 - e1)
-    mu_x = x + vinf * h + (u - vinf) * tau * e1
+    mu_x = x + vinf * dt + (u - vinf) * tau * e1
     var_u = kt_m * e2
     var_x = 2.0 * kt_m * tau**2 * _phi3(r)
     cov = kt_m * tau * e1**2
@@ -98,39 +98,39 @@ def exact_step(key, x, u, us, h, p: LangevinParams):
     return mu_x + l11 * n1, mu_u + l21 * n1 + l22 * n2
 
 
-def run_exact(key, x0, u0, us_fn, h, n_steps, p: LangevinParams):
+def run_exact(key, x0, u0, us_fn, dt, n_steps, p: LangevinParams):
     """Scan ``n_steps`` exact steps; us_fn(x) gives the fluid velocity seen (frozen over
     each step). x0, u0 of shape (n, dim). Returns the final (x, U)."""
 
     def body(carry, k):
         x, u = carry
-        return exact_step(k, x, u, us_fn(x), h, p), None
+        return exact_step(k, x, u, us_fn(x), dt, p), None
 
     (x, u), _ = lax.scan(body, (x0, u0), jax.random.split(key, n_steps))
     return x, u
 
 
-def _check_em_step(h, p):
-    """Explicit Euler-Maruyama is stable for h < 2 tau_p only; returns tau_p or raises."""
+def _check_em_step(dt, p):
+    """Explicit Euler-Maruyama is stable for dt < 2 tau_p only; returns tau_p or raises."""
     tau = float(relaxation_time(p))
-    if not h < 2.0 * tau:
-        raise StabilityError(f"time step dt = {h:.3g} s exceeds the explicit stability limit "
+    if not dt < 2.0 * tau:
+        raise StabilityError(f"time step dt = {dt:.3g} s exceeds the explicit stability limit "
                              f"2 tau_p = {2 * tau:.3g} s of Euler-Maruyama (relaxation time tau_p = {tau:.3g} s); "
                              "use the exact integrator (stable for any dt) or a smaller dt")
     return tau
 
 
-def euler_maruyama_diffrax(key, x0, u0, us_fn, h, n_steps, p: LangevinParams):
+def euler_maruyama_diffrax(key, x0, u0, us_fn, dt, n_steps, p: LangevinParams):
     """Euler-Maruyama through diffrax (additive noise on U only), one particle of
-    dimension d per call (vmap for ensembles). Raises StabilityError for h >= 2 tau_p.
+    dimension d per call (vmap for ensembles). Raises StabilityError for dt >= 2 tau_p.
     (= :func:`solve_diffrax` with ``solver="euler"``.)"""
-    return solve_diffrax(key, x0, u0, us_fn, h, n_steps, p, "euler")
+    return solve_diffrax(key, x0, u0, us_fn, dt, n_steps, p, "euler")
 
 
 DIFFRAX_SOLVERS = ("euler", "sra1", "shark")
 
 
-def solve_diffrax(key, x0, u0, us_fn, h, n_steps, p: LangevinParams, solver="euler", check=True):
+def solve_diffrax(key, x0, u0, us_fn, dt, n_steps, p: LangevinParams, solver="euler", check=True):
     """The Langevin SDE through diffrax with a chosen solver, one particle per call
     (vmap for ensembles): ``euler`` (Euler-Maruyama, strong order 0.5 / weak 1), ``sra1``
     (Roessler's SRA1, additive noise, strong order 1.5 for additive noise) or ``shark``
@@ -143,7 +143,7 @@ def solve_diffrax(key, x0, u0, us_fn, h, n_steps, p: LangevinParams, solver="eul
 
     if solver not in DIFFRAX_SOLVERS:
         raise ValueError(f"solver must be one of {DIFFRAX_SOLVERS}; got {solver!r}")
-    tau = _check_em_step(h, p) if check else float(relaxation_time(p))
+    tau = _check_em_step(dt, p) if check else float(relaxation_time(p))
     d = x0.shape[-1]
     kbr = jnp.sqrt(2.0 * BOLTZMANN * p.temperature / (p.mass * tau))
 
@@ -154,7 +154,7 @@ def solve_diffrax(key, x0, u0, us_fn, h, n_steps, p: LangevinParams, solver="eul
     def diffusion(t, y, args):
         return jnp.concatenate([jnp.zeros((d, d)), kbr * jnp.eye(d)], axis=0)
 
-    t1 = h * n_steps
+    t1 = dt * n_steps
     if solver == "euler":
         bm = diffrax.UnsafeBrownianPath(shape=(d,), key=key)
         slv = diffrax.Euler()
@@ -162,14 +162,14 @@ def solve_diffrax(key, x0, u0, us_fn, h, n_steps, p: LangevinParams, solver="eul
         bm = diffrax.UnsafeBrownianPath(shape=(d,), key=key, levy_area=diffrax.SpaceTimeLevyArea)
         slv = diffrax.SRA1() if solver == "sra1" else diffrax.ShARK()
     terms = diffrax.MultiTerm(diffrax.ODETerm(drift), diffrax.ControlTerm(diffusion, bm))
-    sol = diffrax.diffeqsolve(terms, slv, 0.0, t1, h, jnp.concatenate([x0, u0]),
+    sol = diffrax.diffeqsolve(terms, slv, 0.0, t1, dt, jnp.concatenate([x0, u0]),
                               saveat=diffrax.SaveAt(t1=True), max_steps=n_steps + 1,
                               adjoint=diffrax.ForwardMode())
     y = sol.ys[-1]
     return y[:d], y[d:]
 
 
-def euler_maruyama_fast(x0, u0, us_fn, h, n_steps, p: LangevinParams, seed=0):
+def euler_maruyama_fast(x0, u0, us_fn, dt, n_steps, p: LangevinParams, seed=0):
     """Euler-Maruyama in one ``lax.scan`` with the counter-based generator of
     :mod:`foulingjax.transport.fastrng` (splitmix64 + Box-Muller in the state's dtype)
     instead of threefry + erfinv: the random numbers, which dominate the step, cost a
@@ -180,15 +180,15 @@ def euler_maruyama_fast(x0, u0, us_fn, h, n_steps, p: LangevinParams, seed=0):
     :func:`euler_maruyama_scan`. ``seed``: int."""
     from .fastrng import normals
 
-    tau = _check_em_step(h, p)
+    tau = _check_em_step(dt, p)
     kbr = jnp.sqrt(2.0 * BOLTZMANN * p.temperature / (p.mass * tau))
     dt_ = jnp.result_type(u0)
-    sh = jnp.sqrt(h).astype(dt_)
+    sh = jnp.sqrt(dt).astype(dt_)
 
     def body(carry, k):
         x, u = carry
         z = normals(seed, k, jnp.shape(u), jnp.float32).astype(dt_)
-        return (x + u * h, u + ((us_fn(x) - u) / tau + p.acceleration) * h + (kbr * sh) * z), None
+        return (x + u * dt, u + ((us_fn(x) - u) / tau + p.acceleration) * dt + (kbr * sh) * z), None
 
     # float64: unroll=2 lets XLA fuse two steps into one pass over the ensemble, +25 % at
     # 1e5 and 1e6 particles on this CPU (measured; 3 and 4 give no more). float32: the
@@ -198,18 +198,18 @@ def euler_maruyama_fast(x0, u0, us_fn, h, n_steps, p: LangevinParams, seed=0):
     return x, u
 
 
-def euler_maruyama_scan(key, x0, u0, us_fn, h, n_steps, p: LangevinParams):
+def euler_maruyama_scan(key, x0, u0, us_fn, dt, n_steps, p: LangevinParams):
     """The same Euler-Maruyama scheme as :func:`euler_maruyama_diffrax`, hand-written in a
     ``lax.scan`` over the whole ensemble (x0, u0 of shape (n, d)): diffeqsolve's per-call
     overhead is avoided (``foulingjax bench langevin`` shows the difference). Same
-    stability limit h < 2 tau_p, refused otherwise."""
-    tau = _check_em_step(h, p)
+    stability limit dt < 2 tau_p, refused otherwise."""
+    tau = _check_em_step(dt, p)
     kbr = jnp.sqrt(2.0 * BOLTZMANN * p.temperature / (p.mass * tau))
 
     def body(carry, k):
         x, u = carry
-        dw = jnp.sqrt(h) * jax.random.normal(k, jnp.shape(u), jnp.result_type(u))
-        return (x + u * h, u + ((us_fn(x) - u) / tau + p.acceleration) * h + kbr * dw), None
+        dw = jnp.sqrt(dt) * jax.random.normal(k, jnp.shape(u), jnp.result_type(u))
+        return (x + u * dt, u + ((us_fn(x) - u) / tau + p.acceleration) * dt + kbr * dw), None
 
     (x, u), _ = lax.scan(body, (x0, u0), jax.random.split(key, n_steps))
     return x, u

@@ -12,10 +12,10 @@ T_L*) of Henry's dU_s = A dt + B dW). Crossing-trajectory corrections to T_L* (C
 are the user's choice of ``lagrangian_time``.
 
 The system is linear with additive noise, so one step of any length is exact:
-:func:`exact_turbulent_step` propagates the mean with Phi = expm(M h) and adds Gaussian
-noise with the exact covariance Q = int_0^h expm(M s) S expm(M s)^T ds (Van Loan's block
-exponential), for the state (x, U, U_s) of each component. Stable for any h / tau_p and
-h / T_L*. Limits used by the tests: stationary var(U_s) = sigma^2;
+:func:`exact_turbulent_step` propagates the mean with Phi = expm(M dt) and adds Gaussian
+noise with the exact covariance Q = int_0^dt expm(M s) S expm(M s)^T ds (Van Loan's block
+exponential), for the state (x, U, U_s) of each component. Stable for any dt / tau_p and
+dt / T_L*. Limits used by the tests: stationary var(U_s) = sigma^2;
 var(U) = sigma^2 T_L / (T_L + tau_p) + k_B T / m; long-time dispersion coefficient
 D = sigma^2 T_L + k_B T tau_p / m (Taylor; the particle inertia drops out).
 """
@@ -53,15 +53,15 @@ def _kbr2(p: TurbulenceParams):
     return 2.0 * BOLTZMANN * p.temperature / (p.mass * p.tau_p)
 
 
-def turbulent_transition(p: TurbulenceParams, h):
+def turbulent_transition(p: TurbulenceParams, dt):
     """(Phi, L, c): the exact step y' = Phi y + c + L xi for y = (x, U, U_s) of one
     component, xi ~ N(0, I_3); c carries the mean fluid velocity."""
     tp, tl = p.tau_p, p.lagrangian_time
     M = jnp.array([[0.0, 1.0, 0.0], [0.0, -1.0 / tp, 1.0 / tp], [0.0, 0.0, -1.0 / tl]])
     S = jnp.diag(jnp.array([0.0, _kbr2(p), 2.0 * p.sigma**2 / tl]))
-    # Van Loan: expm([[-M, S], [0, M^T]] h) = [[., F12], [0, F22]]; Q = F22^T F12
+    # Van Loan: expm([[-M, S], [0, M^T]] dt) = [[., F12], [0, F22]]; Q = F22^T F12
     Z = jnp.zeros((3, 3))
-    big = jnp.block([[-M, S], [Z, M.T]]) * h
+    big = jnp.block([[-M, S], [Z, M.T]]) * dt
     E = expm(big)
     Phi = E[3:, 3:].T
     Q = Phi @ E[:3, 3:]
@@ -70,29 +70,29 @@ def turbulent_transition(p: TurbulenceParams, h):
     jitter = 1e-14 * jnp.max(jnp.abs(jnp.diag(Q)))
     L = jnp.linalg.cholesky(Q + jitter * jnp.eye(3))
     # constant forcing by <U_f>: the steady solution shifts U and U_s by <U_f> and x by
-    # <U_f> h; exact for a constant mean
+    # <U_f> dt; exact for a constant mean
     c = jnp.array([1.0, 0.0, 0.0])
     return Phi, L, c
 
 
-def exact_turbulent_step(key, y, p: TurbulenceParams, h, trans=None):
+def exact_turbulent_step(key, y, p: TurbulenceParams, dt, trans=None):
     """One exact step of (x, U, U_s) arrays of shape (..., 3 [state], d [components]) ...
     here y has shape (n, 3, d): per particle, the three state variables by d components."""
-    Phi, L, c = turbulent_transition(p, h) if trans is None else trans
+    Phi, L, c = turbulent_transition(p, dt) if trans is None else trans
     mu = p.mean_velocity
-    # work on fluctuations about the mean flow: x' = x - <U> t handled by adding <U> h
+    # work on fluctuations about the mean flow: x' = x - <U> t handled by adding <U> dt
     yf = y - jnp.asarray([0.0, 1.0, 1.0])[None, :, None] * mu
     xi = jax.random.normal(key, y.shape, y.dtype)
     yn = jnp.einsum("ij,njd->nid", Phi, yf) + jnp.einsum("ij,njd->nid", L, xi)
-    return yn + jnp.asarray([0.0, 1.0, 1.0])[None, :, None] * mu + c[None, :, None] * (mu * h)
+    return yn + jnp.asarray([0.0, 1.0, 1.0])[None, :, None] * mu + c[None, :, None] * (mu * dt)
 
 
-def run_turbulent(key, y0, p: TurbulenceParams, h, n_steps):
+def run_turbulent(key, y0, p: TurbulenceParams, dt, n_steps):
     """Scan ``n_steps`` exact steps; returns the final state (n, 3, d)."""
-    trans = turbulent_transition(p, h)
+    trans = turbulent_transition(p, dt)
 
     def body(y, k):
-        return exact_turbulent_step(k, y, p, h, trans), None
+        return exact_turbulent_step(k, y, p, dt, trans), None
 
     y, _ = jax.lax.scan(body, y0, jax.random.split(key, n_steps))
     return y
