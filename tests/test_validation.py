@@ -17,7 +17,7 @@ M = fj.DLVOModel()
 BAD = [("ionic_strength", math.nan), ("ionic_strength", 0.0), ("ionic_strength", -10.0),
        ("ionic_strength", math.inf), ("temperature", 0.0), ("temperature", -300.0), ("permittivity", 0.0),
        ("radius", math.nan), ("radius", 0.0), ("radius", -1e-7), ("hamaker", math.nan),
-       ("zeta_particle", math.inf), ("zeta_surface", -2.0)]
+       ("zeta_particle", math.inf), ("zeta_surface", -30.0)]
 
 
 @pytest.mark.parametrize("name,value", BAD)

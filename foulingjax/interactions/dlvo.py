@@ -116,8 +116,8 @@ class DLVOParams(NamedTuple):
 PARAM_RANGES = {
     "radius": ("(0, 1)", "m"),
     "hamaker": ("(-1e-17, 1e-17)", "J"),
-    "zeta_particle": ("[-1, 1]", "V"),
-    "zeta_surface": ("[-1, 1]", "V"),
+    "zeta_particle": ("[-5, 5]", "V"),
+    "zeta_surface": ("[-5, 5]", "V"),
     "ionic_strength": ("(0, 1e4]", "mol/m^3"),
     "valence": ("[1, 4]", ""),
     "temperature": ("(0, 1e4]", "K"),
