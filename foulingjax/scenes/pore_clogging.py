@@ -752,19 +752,6 @@ def plot_clogging(res, path, title="pore clogging"):
     return path
 
 
-def h5_tree(res):
-    """The result dict in the form io.write_h5 stores (None -> NaN)."""
-    out = {}
-    for k, v in res.items():
-        if v is None:
-            out[k] = float("nan")
-        elif isinstance(v, dict):
-            out[k] = {kk: ("None" if vv is None else vv) for kk, vv in v.items()}
-        else:
-            out[k] = v
-    return out
-
-
 def single_particle_passage(s: PoreScene, y0=None, z0=None, x0=6.0, t_max=None):
     """Agbangla et al. (2014) sec. 4.3: one particle released at (x0, y0, z0) (default: on the
     symmetry axis of the pore) with the scene's F_pw; returns (passed, x_final): passed

@@ -7,7 +7,7 @@
 // loops that materialise ~20 (N, K) intermediates per step; at 10^4 spheres that costs
 // ~4 ms per force evaluation, against ~0.1 ms for the same arithmetic done per pair in
 // registers. The formulas are exactly those of foulingjax.dem.contacts.contact_force
-// (law "hooke") and tangential_spring3 (seed 003 eqs 4-5), pair for pair, in the same
+// (law "hooke") and tangential_spring3 (Amir Hosseini & Tahmasebi 2023, eqs 4-5), pair for pair, in the same
 // order; tests/test_dem_native.py checks the two agree to rounding.
 //
 // params (buffer, same float type): kn, e (restitution), mu, kt_ratio, ct_ratio, dt,
