@@ -81,7 +81,7 @@ def main(argv=None):
             first = {"chi2": out["physical"]["chi2"], "values": out["physical"]["values"]}
             out = _fit_and_store(obj, num, a, {k: x for k, x in better[1].items() if k not in json.loads(a.fixed)})
             out["physical"]["first_fit"] = first
-            del out["profiles"]
+            out.pop("profiles", None)
             _profiles(obj, num, out["physical"], a, out)
     print(json.dumps({k: out["physical"][k] for k in ("values", "chi2", "reduced_chi2", "iterations",
                                                        "wall_time_s")}, indent=1), flush=True)

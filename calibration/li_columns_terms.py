@@ -69,8 +69,10 @@ def main(argv=None):
     for name in [t for t in a.terms.split(",") if t]:
         what, off = OFF[name]
         t0 = time.perf_counter()
-        r = fit_physical(obj, start={k: x for k, x in full["values"].items() if k != name}, fixed={**held, name: off},
-                         numerics=num, maxiter=a.maxiter,
+        # the term's parameter held at its off value inside the full fit's free set: one
+        # compilation serves every term
+        r = fit_physical(obj, start={**{k: x for k, x in full["values"].items() if k not in held}, name: off},
+                         fixed=held, hold=(name,), numerics=num, maxiter=a.maxiter,
                          progress=lambda it, c: print(f"{name} off, iteration {it}: chi2 {c:.2f}", file=sys.stderr,
                                                       flush=True))
         d = r["chi2"] - chi2_full

@@ -102,11 +102,20 @@ def _count_window(p, rough, draws, n_window):
 
 
 def log_attachment_efficiency_rough(p: DLVOParams, rough: Roughness, model: DLVOModel, draws, n_window,
-                                    points=200):
+                                    points=200, normalised=False, taper=0):
     """ln alpha for the Boltzmann criterion, computed with log-sum-exp so that it stays
     finite (and its gradient too) when alpha underflows (barriers of hundreds of kT, as
     on smooth surfaces). Same estimator and arguments as
-    :func:`attachment_efficiency_rough`."""
+    :func:`attachment_efficiency_rough`; with ``normalised`` the expectation is
+    conditional on the count window (divided by the Poisson mass inside it), so that a
+    window narrower than the Poisson spread does not lose the mass outside it; with
+    ``taper`` = s > 0 (counts) as well, the counts within s of the window's half-width
+    h = (n_window - 1)/2 from the taper centre c = min(lambda, K - h) are weighted down
+    by a smooth ramp to 0 at distance h, so that the count a moving window drops or
+    gains carries no weight and ln alpha is continuous (and smooth) in lambda. That is
+    the form for fits, whose steps would otherwise stall on the jumps of the window.
+    A mean above K - h (the draws' count capacity K) keeps the window and the taper at
+    the last counts the draws hold: the estimate is then conditional on those counts."""
     k_lo, window = _count_window(p, rough, draws, n_window)
     m = draws.u.shape[1]
 
@@ -118,8 +127,18 @@ def log_attachment_efficiency_rough(p: DLVOParams, rough: Roughness, model: DLVO
 
     # every per-count term is <= 0 and the weights sum to <= 1, so ln alpha <= 0; the
     # minimum removes only the rounding of the weights' sum (alpha = 1 + 1e-16)
-    return jnp.minimum(poisson_expectation(per_count, mean_asperity_count(p, rough), window, k_lo, log=True,
-                                           checkpoint=False)[0], 0.0)
+    lam = mean_asperity_count(p, rough)
+    log_taper = None
+    if taper:
+        h = 0.5 * (n_window - 1)
+        c = jnp.minimum(lam, draws.u.shape[0] - 1 - h)
+        dist = jnp.abs(k_lo + jnp.arange(n_window) - c)
+        x = jnp.clip((h - dist) / taper, 0.0, 1.0)
+        t = x * x * (3.0 - 2.0 * x)                  # smoothstep: 0 at distance h, 1 within h - s
+        log_taper = jnp.where(t > 0, jnp.log(jnp.maximum(t, 1e-300)), -jnp.inf)
+    la, lmass = poisson_expectation(per_count, lam, window, k_lo, log=True, checkpoint=False,
+                                    log_taper=log_taper)
+    return jnp.minimum(la - lmass if normalised else la, 0.0)
 
 
 def attachment_efficiency_rough(p: DLVOParams, rough: Roughness, model: DLVOModel, draws, n_window,

@@ -336,7 +336,7 @@ def expected_over_roughness(f, p: DLVOParams, rough: Roughness, model: DLVOModel
     return poisson_expectation(per_count, lam, draws, k_lo)
 
 
-def poisson_expectation(per_count, lam, draws, k_lo, skip_below=None, log=False, checkpoint=True):
+def poisson_expectation(per_count, lam, draws, k_lo, skip_below=None, log=False, checkpoint=True, log_taper=None):
     """The exact marginalisation over a Poisson asperity count shared by the barrier,
     attachment and adhesion expectations: sum over k in [k_lo, k_lo + n_k) of
     pmf(k; lam) per_count(draws_k, k), with ``draws_k`` the k-th leading slice of the
@@ -356,6 +356,9 @@ def poisson_expectation(per_count, lam, draws, k_lo, skip_below=None, log=False,
         log: ``per_count`` returns the log of a positive mean and the result is the log
             of the expectation, by log-sum-exp (finite where the expectation underflows).
         checkpoint: recompute each count in reverse mode instead of storing it.
+        log_taper: optional log weights added to the Poisson log weights, one per count
+            of the window (with ``log`` only): a taper that vanishes at the window's
+            edges makes a moving window continuous in lam.
 
     Returns:
         (expectation, Poisson mass inside the window): one minus the mass bounds the
@@ -368,6 +371,10 @@ def poisson_expectation(per_count, lam, draws, k_lo, skip_below=None, log=False,
     n_k = jax.tree_util.tree_leaves(draws)[0].shape[0]
     ks = k_lo + jnp.arange(n_k)
     logw = _poisson_logpmf(ks.astype(jnp.result_type(lam, float)), lam)
+    if log_taper is not None:
+        if not log:
+            raise ValueError("log_taper needs log=True")
+        logw = logw + log_taper
     compute = jax.checkpoint(per_count) if checkpoint else per_count
     if log:
         vals = lax.map(lambda a: compute(*a), (draws, ks))

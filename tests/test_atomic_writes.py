@@ -95,8 +95,12 @@ def test_a_pore_run_killed_while_writing_keeps_the_previous_results(tmp_path):
                 assert new.startswith(b"\x89PNG") and new.rstrip(b"\x00").endswith(b"IEND\xaeB`\x82")
 
 
+# the column-plateau fit (a checkpointed fit of about a minute): the Li glass-bead config
+_PLATEAU = str(Path(__file__).resolve().parents[1] / "calibration" / "li_glass.toml")
+
+
 def _fit(args, cwd, timeout=900):
-    return subprocess.run([sys.executable, "-m", "foulingjax.cli", "fit", "--demo", *args], cwd=cwd,
+    return subprocess.run([sys.executable, "-m", "foulingjax.cli", "fit", _PLATEAU, *args], cwd=cwd,
                           capture_output=True, text=True, timeout=timeout)
 
 
@@ -108,7 +112,7 @@ def test_a_killed_fit_keeps_the_previous_result_and_resumes_to_the_uninterrupted
     previous = (tmp_path / "ref.h5").read_bytes()
     (tmp_path / "R.h5").write_bytes(previous)
     # kill the fit once its checkpoint exists (mid-fit, between or during writes)
-    p = subprocess.Popen([sys.executable, "-m", "foulingjax.cli", "fit", "--demo", "--out", "R.h5", "--json"],
+    p = subprocess.Popen([sys.executable, "-m", "foulingjax.cli", "fit", _PLATEAU, "--out", "R.h5", "--json"],
                          cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
     ck = tmp_path / "R.h5.checkpoint.h5"
     # killed in the middle of a checkpoint write, once a first checkpoint exists

@@ -59,11 +59,23 @@ def test_calibration_bench_times_the_right_gradient(tmp_path):
     text = text.replace('file = "data/', f'file = "{root}/calibration/data/')
     text = text.replace("realizations = 4", "realizations = 1").replace("points = 160", "points = 60")
     (tmp_path / "small.toml").write_text(text)
-    r = run_calibration_bench(repeat=1, demo_fit=False, config=tmp_path / "small.toml")
-    for key in ("loss_s", "grad_s", "grad_over_forward"):
+    # the column-curve loss of the demo on two quartz columns and small numerics
+    from importlib.resources import files
+
+    ctext = (files("foulingjax") / "data" / "li_columns_demo.toml").read_text()
+    ctext = ctext.replace('file = "johnson_columns_li.csv"', f'file = "{root}/calibration/data/johnson_columns_li.csv"')
+    ctext = ctext.replace('select = {}', 'select = {medium = "quartz", IS_mM = 6.0}')
+    ctext = ctext.replace("n_cells = 50", "n_cells = 30").replace("n_classes = 5", "n_classes = 3")
+    ctext = ctext.replace("realizations = 4", "realizations = 2").replace("points = 160", "points = 80")
+    (tmp_path / "curves.toml").write_text(ctext)
+    r = run_calibration_bench(repeat=2, demo_fit=False, config=tmp_path / "small.toml",
+                              curve_config=tmp_path / "curves.toml")
+    for key in ("loss_s", "grad_s", "grad_over_forward", "curve_loss_s", "curve_grad_s", "curve_grad_over_forward"):
         assert np.isfinite(r[key]) and r[key] > 0
-    # the timed gradient is the loss's gradient (central finite differences)
+    assert r["curve_n_columns"] >= 2 and r["curve_n_parameters"] == 2
+    # the timed gradients are the losses' gradients (central finite differences)
     assert r["grad_fd_max_rel_error"] < 1e-4
+    assert r["curve_grad_fd_max_rel_error"] < 1e-4
 
 
 def test_bench_dem_contract_and_lammps_agreement():

@@ -279,3 +279,75 @@ def test_predicted_curves_are_checked_before_they_are_returned(monkeypatch):
         with pytest.raises(ValueError, match=match) as e:
             cf.predict_curves(v, [row], n_cells=20, numerics=PhysicalNumerics(**SMALL), n_points=5)
         assert "condition 1 (glass, 6.0 mM, 4.0 m/day)" in str(e.value)
+
+
+def test_levenberg_marquardt_combined_and_masked():
+    """The one-compilation form (residuals and Jacobian together) reaches the same
+    minimum as the pair, and a masked component stays at its start value while the
+    others reach the minimum conditional on it."""
+    from foulingjax.column.fit import levenberg_marquardt
+
+    def res(z):
+        return jnp.array([z[0] - 1.0, 2.0 * (z[1] + 0.5), 0.3 * (z[0] * z[1] - 0.2)])
+
+    both = jax.jit(jax.jacfwd(lambda z: (res(z),) * 2, has_aux=True))
+    za, ca, *_ = levenberg_marquardt(res, jnp.zeros(2), tol=1e-12)
+    zb, cb, *_ = levenberg_marquardt(None, jnp.zeros(2), tol=1e-12, compiled=lambda z: both(z)[::-1])
+    np.testing.assert_allclose(np.asarray(zb), np.asarray(za), atol=1e-8)
+    zc, cc, *_ = levenberg_marquardt(res, jnp.array([3.0, 0.0]), tol=1e-12, mask=[False, True])
+    assert float(zc[0]) == 3.0
+    # conditional minimum in z1 at z0 = 3: d/dz1 [4 (z1 + 0.5)^2 + 0.09 (3 z1 - 0.2)^2] = 0,
+    # i.e. 4 (z1 + 0.5) + 0.27 (3 z1 - 0.2) = 0
+    z1 = (-2.0 + 0.27 * 0.2) / (4.0 + 0.27 * 3)
+    assert float(zc[1]) == pytest.approx(z1, abs=1e-6)
+
+
+def test_column_attachment_is_continuous_where_the_count_window_moves():
+    """The column model marginalises the asperity count over a window of 16 counts that
+    moves with the Poisson mean lambda. Where the window moves by one count (lambda -
+    7.5 crosses an integer) the tapered, normalised estimate is continuous: its change
+    over a relative step of 2e-7 in S_cov is that of its slope, while a hard window
+    jumps there. It agrees with the sum over every count the draws hold (0-48) to well
+    below the data's RP floor of 0.2 log10 (0.46 in ln alpha)."""
+    from foulingjax.deposition import log_attachment_efficiency_rough
+    from foulingjax.interactions.dlvo import DLVOParams
+    from foulingjax.roughness import Roughness, mean_asperity_count
+
+    num = PhysicalNumerics()
+    p = DLVOParams(radius=0.55e-6, hamaker=1.96e-20, zeta_particle=-0.04, zeta_surface=-0.05, ionic_strength=6.0,
+                   temperature=298.2)
+    per_cov = float(mean_asperity_count(p, Roughness(36e-9, 0.1))) / 0.1
+    s = 8.5 / per_cov          # lambda = 8.5: the window's first count steps from 0 to 1
+
+    def la(cov, taper, n_window=16):
+        return float(log_attachment_efficiency_rough(p, Roughness(36e-9, cov), num.model, num.draws, n_window, 160,
+                                                     normalised=True, taper=taper))
+
+    eps = 1e-7
+    slope = (la(s * 1.01, 3.0) - la(s * (1 + eps), 3.0)) / 0.01        # d ln alpha / d ln S_cov
+    jump = la(s * (1 + eps), 3.0) - la(s * (1 - eps), 3.0)
+    assert abs(jump) < 10 * abs(slope) * 2 * eps + 1e-9
+    hard = la(s * (1 + eps), 0.0) - la(s * (1 - eps), 0.0)
+    assert abs(hard) > 100 * abs(jump)
+    assert abs(la(s, 3.0) - la(s, 0.0, n_window=49)) < 0.1
+
+
+def test_surfaces_beyond_the_draws_capacity_are_refused_not_biased():
+    """A mean asperity count above what the draws hold (here R_asp = 5 nm at S_cov = 0.3:
+    hundreds of asperities under a colloid) would be estimated from too few counts. The
+    residuals are NaN there (a fit's step is rejected), and a fit that starts there stops
+    with an error naming the radius, the coverage and the limit."""
+    from foulingjax.column.fit import fit_physical
+    from foulingjax.column.models import check_capacity, mean_count
+
+    obj = CurveObjective(_two_columns(), n_cells=20)
+    num = PhysicalNumerics(**SMALL)
+    v = {k: jnp.asarray(x[0]) for k, x in PHYSICAL_PARAMETERS.items()}
+    v.update(asperity_radius=jnp.asarray(5e-9), coverage=jnp.asarray(0.3))
+    unf = [c for c in obj.conds if not c["favourable"]]
+    assert unf and max(float(mean_count(v, c)) for c in unf) > num.capacity
+    assert np.isnan(np.asarray(obj.residuals_physical(v, num))).any()
+    with pytest.raises(ValueError, match=r"asperity_radius = 5e-09 m and coverage = 0.3 .* hold at most"):
+        check_capacity(v, obj.conds, num)
+    with pytest.raises(ValueError, match="hold at most"):
+        fit_physical(obj, start={"asperity_radius": 5e-9, "coverage": 0.3}, numerics=num, maxiter=1)

@@ -47,10 +47,14 @@ def _write_config(tmp_path, chem):
 def test_curve_fit_and_predict_commands(tmp_path, capsys, chem, n_cols):
     cfg = _write_config(tmp_path, chem)
     out = tmp_path / "R.h5"
-    assert main(["fit", str(cfg), "--out", str(out), "--json"]) == 0
+    assert main(["fit", str(cfg), "--out", str(out), "--json", "--profile", "transport_glass"]) == 0
     summary = json.loads(capsys.readouterr().out)
     for k in ("parameters", "reduced_chi2", "converged", "n_evaluations", "wall_time_s", "result_file"):
         assert k in summary
+    # the profile interval holds the fitted value (the fit, or its re-fit from a lower
+    # profile point, is the minimum the interval is read about)
+    pi = summary["profile_intervals"]["transport_glass"]
+    assert pi["lower"] <= summary["parameters"]["transport_glass"]["value"] <= pi["upper"]
     assert summary["parameters"]["peclet"]["value"] == 150.0 and summary["parameters"]["peclet"]["fixed"]
     # glass columns only: the quartz transport factor is not seen by the data, so it is
     # not identified and its interval is its whole range (never the zero width of a
@@ -163,8 +167,10 @@ def test_profile_walks_outwards_from_the_fit(monkeypatch):
 
     calls = []
 
-    def fake_fit(obj, start=None, fixed=None, numerics=None, maxiter=None):
-        g = fixed["coverage"]
+    def fake_fit(obj, start=None, fixed=None, numerics=None, maxiter=None, hold=()):
+        # the profiled parameter is held at its grid value inside the fit's free set
+        assert hold == ("coverage",) and "coverage" not in fixed
+        g = start["coverage"]
         calls.append((g, start["tag"]))
         return {"chi2": float(np.log(g / 0.05) ** 2), "values": {"coverage": g, "tag": g, "peclet": 1.0}}
 
@@ -176,3 +182,83 @@ def test_profile_walks_outwards_from_the_fit(monkeypatch):
     assert calls == [(0.03, "fit"), (0.01, 0.03), (0.001, 0.01), (0.1, "fit"), (0.3, 0.1)]
     assert pr["values"] == grid and pr["chi2"][0] == pytest.approx(np.log(6.0) ** 2)
     assert [f["coverage"] for f in pr["fits"]] == grid
+
+
+def _demo_config():
+    import tomllib
+    from importlib.resources import files
+
+    return tomllib.loads((files("foulingjax") / "data" / "li_columns_demo.toml").read_text())
+
+
+def test_demo_holds_the_values_of_the_shipped_joint_fit():
+    # `fit --demo` frees R_asp and S_cov and holds every other shared parameter at the
+    # value of the full joint fit shipped in calibration/results (stated in its header)
+    from pathlib import Path
+
+    from foulingjax.column.config import curve_fit_free
+
+    cfg = _demo_config()
+    root = Path(__file__).resolve().parents[1]
+    full = json.loads((root / "calibration" / "results" / "li_columns_btec_rp.json").read_text())["physical"]
+    held = {k: v["value"] for k, v in cfg["parameters"].items() if v.get("fixed")}
+    assert set(held) | {"asperity_radius", "coverage"} == set(full["values"])
+    for k, v in held.items():
+        assert v == pytest.approx(full["values"][k], rel=1e-3), k
+    from importlib.resources import files
+
+    free = curve_fit_free(files("foulingjax") / "data" / "li_columns_demo.toml")
+    assert free == ["asperity_radius", "coverage"] and cfg["demo"]["profile"] == free
+    # the demo starts away from the full fit's optimum (a fit, not a replay)
+    for k in free:
+        assert abs(math.log(cfg["parameters"][k]["value"] / full["values"][k])) > math.log(2.0), k
+
+
+def test_curve_fits_refuse_resume(tmp_path, capsys):
+    assert main(["fit", "--demo", "--out", str(tmp_path / "R.h5"), "--resume"]) == 2
+    err = capsys.readouterr().err
+    assert "--resume" in err and "curve fit" in err and "Traceback" not in err
+    assert not (tmp_path / "R.h5").exists()
+
+
+@pytest.mark.slow
+def test_demo_fit_identifies_the_asperity_radius(tmp_path):
+    """The README's main job as a new user runs it: R_asp and S_cov fitted to the Li
+    column curves from the packaged data; the profile interval of R_asp is bounded on
+    both sides and narrower than a factor 10, and holds the full joint fit's value (an
+    independent fit with every parameter free); the BTEC and RP plots are written."""
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    p = subprocess.run([sys.executable, "-m", "foulingjax.cli", "fit", "--demo", "--json"], cwd=tmp_path,
+                       capture_output=True, text=True, timeout=900)
+    assert p.returncode == 0, p.stderr
+    o = json.loads(p.stdout)
+    for k in ("parameters", "reduced_chi2", "converged", "n_evaluations", "wall_time_s", "result_file",
+              "profile_intervals", "plot"):
+        assert k in o
+    assert (tmp_path / "demo_fit.h5").is_file() and (tmp_path / "demo_fit.png").read_bytes()[:4] == b"\x89PNG"
+    pr = o["profile_intervals"]["asperity_radius"]
+    assert not pr["lower_at_bound"] and not pr["upper_at_bound"] and pr["upper"] / pr["lower"] < 10
+    root = Path(__file__).resolve().parents[1]
+    full = json.loads((root / "calibration" / "results" / "li_columns_btec_rp.json").read_text())["physical"]
+    assert pr["lower"] <= full["values"]["asperity_radius"] <= pr["upper"]
+    assert pr["lower"] <= o["parameters"]["asperity_radius"]["value"] <= pr["upper"]
+    assert o["parameters"]["surface_velocity"]["fixed"]
+
+
+def test_profile_interval_ends_where_the_model_cannot_be_evaluated():
+    # a NaN profile point (beyond the draws' asperity capacity) ends the interval at the
+    # last point evaluated, flagged like a bound, instead of being walked through
+    import numpy as np
+
+    from foulingjax.column.fit import profile_interval
+
+    grid = np.geomspace(1e-8, 1e-7, 9)
+    x0 = 3e-8
+    chi2 = 8.0 * np.log(grid / x0) ** 2      # rises by 4 at a factor 2.03 either side
+    chi2[:2] = np.nan                          # below 1.8e-8, where chi2 is still below 4
+    lo, hi, lo_b, hi_b = profile_interval(grid, chi2, x0, 0.0, 4.0, 1e-9, 1e-6)
+    assert lo == pytest.approx(grid[2]) and lo_b
+    assert not hi_b and x0 < hi < 1e-7

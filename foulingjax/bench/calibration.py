@@ -1,16 +1,26 @@
-"""``foulingjax bench calibration``: cost of the calibration loss, of its gradient, their
-ratio, and the wall time of the demo fit, measured in one process.
+"""``foulingjax bench calibration``: cost of the calibration losses and of their
+gradients, the gradient-over-forward ratio, and the wall time of the demo fit, measured
+in one process (loss and gradient interleaved over the repeats; median and spread).
 
-The loss is the demo's (``foulingjax fit --demo``: the Li glass-bead columns from the
-packaged data): chi2 of log10 alpha at 6, 20 and 50 mM plus the Gaussian priors, six
-parameters, rough-surface attachment with the Poisson count marginalised exactly plus
-secondary-minimum retention. The gradient is also
-checked against central finite differences of the same compiled loss, so the timed
-function is the right one.
+Two losses:
+
+- the column-curve loss of ``foulingjax fit --demo`` (keys ``curve_*``): the weighted
+  log residuals of the breakthrough-elution curves and retention profiles of the 18 Li
+  columns under the physical column model (``foulingjax.column``), as a function of the
+  demo's two free parameters (R_asp, S_cov); its gradient by reverse mode through the
+  column solver;
+- the column-plateau loss of ``calibration/li_glass.toml`` (keys ``loss_s``, ``grad_s``,
+  ``grad_over_forward``): chi2 of log10 alpha at 6, 20 and 50 mM plus the Gaussian
+  priors, six parameters, rough-surface attachment with the Poisson count marginalised
+  exactly plus secondary-minimum retention.
+
+Each gradient is also checked against central finite differences of the same compiled
+loss, so the timed function is the right one.
 """
 
 from __future__ import annotations
 
+import platform
 import time
 
 import jax
@@ -18,27 +28,96 @@ import jax.numpy as jnp
 import numpy as np
 
 
-def _best(fn, repeat):
-    ts = []
+def _interleaved(f, g, repeat):
+    """Median times of f and g and the median and spread (min, max) of their ratio g/f,
+    the two timed alternately ``repeat`` times."""
+    tf, tg = [], []
     for _ in range(repeat):
-        t0 = time.perf_counter()
-        jax.block_until_ready(fn())
-        ts.append(time.perf_counter() - t0)
-    return min(ts)
+        for fn, ts in ((f, tf), (g, tg)):
+            t0 = time.perf_counter()
+            jax.block_until_ready(fn())
+            ts.append(time.perf_counter() - t0)
+    r = np.asarray(tg) / np.asarray(tf)
+    return float(np.median(tf)), float(np.median(tg)), float(np.median(r)), [float(r.min()), float(r.max())]
 
 
-def run_calibration_bench(repeat=3, demo_fit=True, config=None):
-    """Times of the loss and its gradient (best of ``repeat``), the gradient's check
-    against central differences, and with ``demo_fit`` the demo fit's wall time.
-    ``config``: another column-fit config (default: the packaged demo's)."""
+def _fd_error(loss, grad, z, h=1e-5):
+    g = np.asarray(grad(z))
+    fd = np.array([(float(loss(z.at[i].add(h))) - float(loss(z.at[i].add(-h)))) / (2 * h) for i in range(z.size)])
+    # relative to the gradient's size: parameters the loss hardly feels have gradients of
+    # round-off size
+    return float(np.max(np.abs(g - fd)) / max(float(np.max(np.abs(fd))), 1e-300))
+
+
+#: where the column-curve loss is timed and its gradient checked: a point inside the
+#: R_asp-S_cov valley of the Li columns but off its floor, where the gradient is well
+#: above the round-off of the central differences (at the demo's start, a surface
+#: too coarse to matter, it is of order 1e-7)
+CURVE_BENCH_POINT = {"asperity_radius": 25e-9, "coverage": 0.1}
+
+
+def curve_loss_bench(repeat=3, config=None):
+    """The column-curve loss of the demo (or of another ``kind = "column_curves"``
+    config) and its reverse-mode gradient in the unconstrained vector of the free
+    parameters, at :data:`CURVE_BENCH_POINT` (other free parameters at the config's
+    start values). Returns a dict of ``curve_*`` keys."""
     from importlib.resources import files
 
-    from ..calibrate.column_fit import load_column_problem, make_residual_fn, run_column_fit
+    from ..column.config import load_curve_fit
+    from ..column.fit import Bounded
+    from ..column.models import PHYSICAL_PARAMETERS
+
+    path = str(config or files("foulingjax") / "data" / "li_columns_demo.toml")
+    obj, num, fixed, start, _, _ = load_curve_fit(path)
+    free = [k for k in PHYSICAL_PARAMETERS if k not in fixed]
+    tr = Bounded({k: PHYSICAL_PARAMETERS[k] for k in free})
+
+    def chi2(z):
+        v = dict(tr.from_z(z))
+        v.update({k: jnp.asarray(x) for k, x in fixed.items()})
+        return jnp.sum(obj.residuals_physical(v, num) ** 2)
+
+    loss, grad = jax.jit(chi2), jax.jit(jax.grad(chi2))
+    z = jnp.asarray(tr.to_z({k: CURVE_BENCH_POINT.get(k, start.get(k, PHYSICAL_PARAMETERS[k][0])) for k in free}))
+    t0 = time.perf_counter()
+    jax.block_until_ready(loss(z))
+    c_loss = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    jax.block_until_ready(grad(z))
+    c_grad = time.perf_counter() - t0
+    lt, gt, ratio, spread = _interleaved(lambda: loss(z), lambda: grad(z), repeat)
+    return {"curve_loss_s": lt, "curve_grad_s": gt, "curve_grad_over_forward": ratio,
+            "curve_grad_over_forward_spread": spread, "curve_compile_loss_s": c_loss, "curve_compile_grad_s": c_grad,
+            "curve_n_parameters": len(free), "curve_n_columns": len(obj.cols),
+            "curve_grad_fd_max_rel_error": _fd_error(loss, grad, z, h=1e-4)}
+
+
+def run_calibration_bench(repeat=3, demo_fit=True, config=None, curve_config=None, curves=True):
+    """Times of the losses and their gradients (medians of ``repeat`` interleaved
+    runs), the gradients' checks against central differences, and with ``demo_fit`` the
+    wall time of the demo fit (``foulingjax fit --demo``: compilation, fit and profiles).
+
+    Args:
+        repeat: timed repetitions of each loss and gradient.
+        demo_fit: also run the demo fit.
+        config: another column-plateau config for the plateau loss (default: the
+            packaged copy of ``calibration/li_glass.toml``).
+        curve_config: another column-curve config for the curve loss (default: the
+            demo's).
+        curves: time the column-curve loss too.
+
+    Returns:
+        dict: ``loss_s``, ``grad_s``, ``grad_over_forward`` (and its spread), the
+        ``curve_*`` keys, ``demo_fit_*`` keys, dtype, backend and machine.
+    """
+    from importlib.resources import files
+
+    from ..calibrate.column_fit import load_column_problem, make_residual_fn
     from ..calibrate.optimize import chi2_function
 
     problem = load_column_problem(str(config or files("foulingjax") / "data" / "li_glass.toml"))
     pset = problem.pset
-    n_window, _, draws = problem.window(pset.values())  # the window the demo fit starts with
+    n_window, _, draws = problem.window(pset.values())  # the window a fit starts with
     rfn = make_residual_fn(problem, n_window)
     loss = jax.jit(lambda z, d: chi2_function(rfn, pset, d)(z))
     grad = jax.jit(jax.grad(lambda z, d: chi2_function(rfn, pset, d)(z)))
@@ -47,26 +126,28 @@ def run_calibration_bench(repeat=3, demo_fit=True, config=None):
     jax.block_until_ready(loss(z, draws))
     compile_loss = time.perf_counter() - t0
     t0 = time.perf_counter()
-    g = jax.block_until_ready(grad(z, draws))
+    jax.block_until_ready(grad(z, draws))
     compile_grad = time.perf_counter() - t0
-    loss_s = _best(lambda: loss(z, draws), repeat)
-    grad_s = _best(lambda: grad(z, draws), repeat)
-    h = 1e-5
-    fd = np.array([(float(loss(z.at[i].add(h), draws)) - float(loss(z.at[i].add(-h), draws))) / (2 * h)
-                   for i in range(z.size)])
-    # relative to the gradient's size: parameters the loss hardly feels (roughness, when
-    # the secondary minimum carries the attachment) have gradients of round-off size
-    rel = float(np.max(np.abs(np.asarray(g) - fd)) / max(float(np.max(np.abs(fd))), 1e-300))
-    out = {"loss_s": loss_s, "grad_s": grad_s, "grad_over_forward": grad_s / loss_s,
+    lt, gt, ratio, spread = _interleaved(lambda: loss(z, draws), lambda: grad(z, draws), repeat)
+    out = {"loss_s": lt, "grad_s": gt, "grad_over_forward": ratio, "grad_over_forward_spread": spread,
            "compile_loss_s": compile_loss, "compile_grad_s": compile_grad,
            "n_parameters": int(z.size), "n_conditions": len(problem.conditions),
-           "grad_fd_max_rel_error": rel, "dtype": str(jnp.result_type(float)),
-           "backend": jax.default_backend(), "n_devices": jax.device_count()}
+           "grad_fd_max_rel_error": _fd_error(lambda zz: loss(zz, draws), lambda zz: grad(zz, draws), z),
+           "dtype": str(jnp.result_type(float)), "backend": jax.default_backend(), "n_devices": jax.device_count(),
+           "machine": f"{platform.machine()} {platform.processor() or ''} {jax.devices()[0].device_kind}".strip()}
+    if curves:
+        out.update(curve_loss_bench(repeat, curve_config))
     if demo_fit:
+        import tomllib
+
+        from ..column.config import run_curve_fit
+
+        path = str(files("foulingjax") / "data" / "li_columns_demo.toml")
+        demo = tomllib.loads(open(path).read()).get("demo", {})
         t0 = time.perf_counter()
-        res, unc, *_ = run_column_fit(problem, maxiter=200)
+        tree = run_curve_fit(path, profile=demo.get("profile", ()), profile_points=int(demo.get("profile_points", 5)))
         out["demo_fit_wall_time_s"] = time.perf_counter() - t0
-        out["demo_fit_converged"] = bool(res.converged)
-        out["demo_fit_reduced_chi2"] = float(res.reduced_chi2)
-        out["demo_fit_n_evaluations"] = int(res.n_evaluations)
+        out["demo_fit_converged"] = bool(tree["converged"])
+        out["demo_fit_reduced_chi2"] = float(tree["reduced_chi2"])
+        out["demo_fit_n_evaluations"] = int(tree["n_evaluations"])
     return out

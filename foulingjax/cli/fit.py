@@ -46,6 +46,10 @@ def cmd_fit(a):
         raise UsageError("fit needs CONFIG.toml, --demo or --synthetic; got none")
     if a.config and not a.out:
         raise UsageError("--out RESULT.h5 is required with a config; got none")
+    from pathlib import Path as _P
+
+    if a.out is not None and (a.out.strip() == "" or _P(a.out).is_dir()):
+        raise UsageError(f"--out must name a results file (HDF5); got {a.out!r}")
     if a.config:
         from pathlib import Path
 
@@ -72,12 +76,11 @@ def cmd_fit(a):
             return _fit_resuspension(a)
 
     if a.demo:
-        # the Li glass-bead fit from the data shipped inside the package
+        # the column-curve fit of the Li columns from the data shipped inside the package
         from importlib.resources import files
 
-        config_path = str(files("foulingjax") / "data" / "li_glass.toml")
-        problem, truth = load_column_problem(config_path), None
-    elif a.synthetic:
+        return _fit_curves(a, str(files("foulingjax") / "data" / "li_columns_demo.toml"))
+    if a.synthetic:
         from ..calibrate.demo import demo_problem
 
         problem, truth = demo_problem(seed=a.seed)
@@ -178,32 +181,48 @@ def _progress_profile(name, value, chi2):
     print(f"foulingjax fit: profile {name} = {value:.3g}: chi2 {chi2:.2f}", file=sys.stderr, flush=True)
 
 
-def _fit_curves(a):
-    """Breakthrough curves and retention profiles (``kind = "column_curves"`` configs)."""
+def _fit_curves(a, config=None):
+    """Breakthrough curves and retention profiles (``kind = "column_curves"`` configs;
+    ``config``: the packaged demo's, whose ``[demo]`` table names the default profiles)."""
+    import tomllib
+    from pathlib import Path
+
     from ..column.config import curve_fit_free, curve_fit_summary, plot_curve_fit, run_curve_fit
     from ..io import write_h5
 
-    names = []
+    import time
+
+    t_start = time.perf_counter()
+    config = config or a.config
+    out = a.out or "demo_fit.h5"
+    if a.resume:
+        raise UsageError("--resume is available for column-plateau and resuspension fits; a curve fit "
+                         f"({config}) restarts (it writes no checkpoint)")
+    demo = tomllib.loads(Path(config).read_text()).get("demo", {}) if a.demo else {}
+    names, points = list(demo.get("profile", [])), int(demo.get("profile_points", 5))
     if a.profile.strip():
         try:
-            free = curve_fit_free(a.config)
+            free = curve_fit_free(config)
         except (ValueError, KeyError) as e:
-            raise UsageError(f"{a.config}: {e}") from None
+            raise UsageError(f"{config}: {e}") from None
         names = free if a.profile.strip() == "all" else [x.strip() for x in a.profile.split(",")]
         bad = [n for n in names if n not in free]
         if bad:
             raise UsageError(f"--profile must name free parameters of the curve fit ({', '.join(free)}) or 'all'; "
                              f"got {', '.join(bad)}")
+    if demo.get("note") and not a.json:
+        print(demo["note"].strip(), flush=True)
     try:
-        tree = run_curve_fit(a.config, maxiter=a.maxiter if a.maxiter != 200 else None, profile=names,
-                             progress=_progress_profile)
+        tree = run_curve_fit(config, maxiter=a.maxiter if a.maxiter != 200 else None, profile=names,
+                             profile_points=points, progress=None if a.json else _progress_profile)
     except (ValueError, KeyError) as e:
-        raise UsageError(f"{a.config}: {e}") from None
-    write_h5(a.out, tree)
-    png = str(a.out).rsplit(".", 1)[0] + ".png"
+        raise UsageError(f"{config}: {e}") from None
+    write_h5(out, tree)
+    png = str(out).rsplit(".", 1)[0] + ".png"
     plot_curve_fit(tree, png)
-    summary = curve_fit_summary(tree, a.out)
+    summary = curve_fit_summary(tree, out)
     summary["plot"] = png
+    summary["total_wall_time_s"] = time.perf_counter() - t_start   # compilation and profiles included
     if a.json:
         print(json.dumps(_strict_json(summary)))
     else:
@@ -219,7 +238,9 @@ def _fit_curves(a):
                 lo = f"{pl['lower']:.4g}" + (" (bound)" if pl["lower_at_bound"] else "")
                 hi = f"{pl['upper']:.4g}" + (" (bound)" if pl["upper_at_bound"] else "")
                 print(f"  {'':18s} profile likelihood [{lo}, {hi}]")
-        print(f"  {summary['n_evaluations']} evaluations, {summary['wall_time_s']:.1f} s; results in {a.out}, plot {png}")
+        print(f"  {summary['n_evaluations']} evaluations, fit {summary['wall_time_s']:.1f} s, "
+              f"{summary['total_wall_time_s']:.0f} s in all (compilation and profiles included); "
+              f"results in {out}, plot {png}")
     return 0
 
 

@@ -76,12 +76,14 @@ def build_parser():
                     help="JSON written to this file (default turbulent_bench.json; '' for none)")
     bt.add_argument("--json", action="store_true", help="print one JSON object")
     bt.set_defaults(func=cmd_bench_turbulent)
-    bc = bsub.add_parser("calibration", help="loss and gradient cost of the demo fit, demo fit wall time",
-                         description="Wall time of one calibration loss evaluation and of its gradient "
-                                     "(the foulingjax fit --demo loss, compiled, best of --repeat), their "
-                                     "ratio, the gradient checked against central finite differences, "
-                                     "and the wall time of the demo fit, in one process.")
-    bc.add_argument("--repeat", type=int, default=3, help="timed repetitions, best taken (default 3)")
+    bc = bsub.add_parser("calibration", help="loss and gradient cost of the calibration losses, demo fit wall time",
+                         description="Wall time of one evaluation of the column-curve loss of foulingjax fit --demo "
+                                     "and of its gradient (curve_* keys), and of the column-plateau loss of "
+                                     "calibration/li_glass.toml and its gradient, compiled, interleaved over --repeat "
+                                     "runs (medians; the gradient-over-forward ratio with its spread), each gradient "
+                                     "checked against central finite differences, and the wall time of the demo fit, "
+                                     "in one process.")
+    bc.add_argument("--repeat", type=int, default=3, help="timed repetitions, interleaved, median taken (default 3)")
     bc.add_argument("--no-demo-fit", action="store_true", help="skip the demo fit (loss/gradient only)")
     bc.add_argument("--json", action="store_true", help="print one JSON object")
     bc.set_defaults(func=cmd_bench_calibration)
@@ -235,12 +237,14 @@ def build_parser():
     rn.set_defaults(func=lambda a: (rn.print_help(), 0)[1])
     f = sub.add_parser("fit", help="calibrate roughness, Hamaker and zeta parameters to a data set",
                        description="Fit the parameters declared in CONFIG.toml (see calibration/li_glass.toml) "
-                                   "to the data set it names; writes an HDF5 results file and a PNG. --demo runs "
-                                   "the Li glass-bead column fit from data shipped inside the package; --synthetic fits a "
+                                   "to the data set it names; writes an HDF5 results file and a PNG. --demo fits R_asp and "
+                                   "S_cov to the breakthrough curves and retention profiles of the Li columns shipped "
+                                   "inside the package, with profile likelihoods; --synthetic fits a "
                                    "synthetic series generated from known parameters.")
     f.add_argument("config", nargs="?", default=None, help="TOML configuration file")
     f.add_argument("--out", default=None, help="results file (HDF5), e.g. RESULT.h5")
-    f.add_argument("--demo", action="store_true", help="the Li glass-bead column fit from packaged data")
+    f.add_argument("--demo", action="store_true",
+                   help="R_asp and S_cov from the Li column curves (packaged data), with profile likelihoods")
     f.add_argument("--synthetic", action="store_true", help="synthetic-recovery demo (known truth, noise)")
     f.add_argument("--maxiter", type=int, default=200, help="L-BFGS iterations per start (default 200; a fit stops earlier when its projected gradient meets the tolerance)")
     f.add_argument("--starts", type=int, default=1, help="multi-start count (Latin hypercube; default 1)")

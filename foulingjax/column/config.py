@@ -27,8 +27,20 @@ def is_curve_config(text):
 
 def _numerics(cfg):
     n = cfg.get("numerics", {})
-    return PhysicalNumerics(n_classes=int(n.get("n_classes", 5)), realizations=int(n.get("realizations", 4)),
-                            points=int(n.get("points", 160)), seed=int(n.get("seed", 0)))
+    checks = (("n_classes", 5, 1, 40), ("realizations", 4, 1, 256), ("points", 80, 20, 5000), ("seed", 0, 0, 2**31 - 1),
+              ("k_max", 128, 8, 1024), ("n_window", 16, 1, 1024))
+    vals = {}
+    for key, default, lo, hi in checks:
+        v = n.get(key, default)
+        if not (isinstance(v, int) and not isinstance(v, bool) and lo <= v <= hi):
+            raise ValueError(f"[numerics] {key} must be an integer in [{lo}, {hi}]; got {v!r}")
+        vals[key] = v
+    if vals["n_window"] > vals["k_max"] + 1:
+        raise ValueError(f"[numerics] n_window must be at most k_max + 1 = {vals['k_max'] + 1}; got {vals['n_window']}")
+    taper = n.get("taper", 3.0)
+    if not (isinstance(taper, (int, float)) and not isinstance(taper, bool) and 0 <= taper <= 0.5 * (vals["n_window"] - 1)):
+        raise ValueError(f"[numerics] taper must be a number in [0, (n_window - 1)/2]; got {taper!r}")
+    return PhysicalNumerics(taper=float(taper), **vals)
 
 
 def load_curve_fit(config_path, text=None):
@@ -100,6 +112,46 @@ def run_curve_fit(config_path, maxiter=None, text=None, profile=(), profile_poin
         raise ValueError(f"profile_points must be an integer in [3, 50]; got {profile_points!r}")
     obj, num, fixed, start, mi, cfg = load_curve_fit(config_path, text)
     res = fit_physical(obj, start=start, fixed=fixed, numerics=num, maxiter=mi if maxiter is None else maxiter)
+    tree = run_curve_fit_tree(obj, num, res, fixed, cfg, config_path, text)
+    if profile:
+        from .fit import profile_interval, profile_physical
+
+        level = 4.0 * max(res["reduced_chi2"], 1.0)
+        tree["profile_intervals"] = {}
+        for name in profile:
+            lo, hi = PHYSICAL_PARAMETERS[name][1:3]
+            grid = np.geomspace(lo * 1.05, hi / 1.05, profile_points)
+            pr = profile_physical(obj, name, grid, res, numerics=num, maxiter=4, fixed=fixed, progress=progress)
+            tree["profile_intervals"][name] = {"values": np.asarray(pr["values"]), "chi2": np.asarray(pr["chi2"]),
+                                               "fits": pr["fits"], "level": level}
+        # a profile point below the fit: Levenberg-Marquardt stopped in another valley;
+        # re-fit once from the best point and read the intervals about the lower minimum
+        pts = [(c, f) for p in tree["profile_intervals"].values() for c, f in zip(p["chi2"], p["fits"])
+               if f is not None and np.isfinite(c)]
+        c_best, f_best = min(pts, key=lambda t: t[0]) if pts else (np.inf, None)
+        if c_best < res["chi2"] - 1.0:
+            res2 = fit_physical(obj, start={k: x for k, x in f_best.items() if k not in fixed}, fixed=fixed,
+                                numerics=num, maxiter=mi if maxiter is None else maxiter)
+            if res2["chi2"] < res["chi2"]:
+                tree["first_fit"] = {"chi2": res["chi2"], "values": res["values"]}
+                profile_only = {k: v for k, v in tree["profile_intervals"].items()}
+                tree.update(run_curve_fit_tree(obj, num, res2, fixed, cfg, config_path, text))
+                tree["profile_intervals"] = profile_only
+                tree["wall_time_s"] += res["wall_time_s"]
+                tree["n_evaluations"] += res["n_evaluations"]
+                res = res2
+        for name, p in tree["profile_intervals"].items():
+            lo, hi = PHYSICAL_PARAMETERS[name][1:3]
+            a, b, a_b, b_b = profile_interval(p["values"], p["chi2"], res["values"][name], res["chi2"], p["level"],
+                                              lo, hi)
+            p.update(lower=a, upper=b, lower_at_bound=a_b, upper_at_bound=b_b)
+            del p["fits"]
+    return tree
+
+
+def run_curve_fit_tree(obj, num, res, fixed, cfg, config_path, text):
+    """The result tree of a curve fit ``res`` (:func:`foulingjax.column.fit.fit_physical`):
+    parameters with their Gauss-Newton intervals, metrics and curves per column."""
     v = {k: jnp.asarray(x) for k, x in res["values"].items()}
     curves = obj.all_curves_physical(v, num)
     metrics = [column_metrics(obj, i, b, r) for i, (b, r) in enumerate(curves)]
@@ -125,7 +177,7 @@ def run_curve_fit(config_path, maxiter=None, text=None, profile=(), profile_poin
     for name, val in fixed.items():
         params[name] = {"value": val, "lower": val, "upper": val, "unit": PHYSICAL_PARAMETERS[name][3],
                         "sd_ln": 0.0, "identified": False, "fixed": True}
-    tree = {"kind": "column_curves", "name": cfg.get("name", "column_curves"), "config_path": str(config_path),
+    return {"kind": "column_curves", "name": cfg.get("name", "column_curves"), "config_path": str(config_path),
             "config_text": text, "parameters": params, "values": res["values"], "chi2": res["chi2"],
             "reduced_chi2": res["reduced_chi2"], "n_data": res["n_data"], "converged": res["converged"],
             "n_evaluations": res["n_evaluations"], "iterations": res["iterations"],
@@ -135,20 +187,6 @@ def run_curve_fit(config_path, maxiter=None, text=None, profile=(), profile_poin
                                                "btec_model": np.asarray(b), "btec_data": np.asarray(obj.arr["btec"][i]),
                                                "rp_model": np.asarray(r), "rp_data": np.asarray(obj.arr["rp"][i])}
                        for i, (b, r) in enumerate(curves)}}
-    if profile:
-        from .fit import profile_interval, profile_physical
-
-        level = 4.0 * max(res["reduced_chi2"], 1.0)
-        tree["profile_intervals"] = {}
-        for name in profile:
-            lo, hi = PHYSICAL_PARAMETERS[name][1:3]
-            grid = np.geomspace(lo * 1.05, hi / 1.05, profile_points)
-            pr = profile_physical(obj, name, grid, res, numerics=num, maxiter=4, fixed=fixed, progress=progress)
-            a, b, a_b, b_b = profile_interval(pr["values"], pr["chi2"], res["values"][name], res["chi2"], level, lo, hi)
-            tree["profile_intervals"][name] = {"lower": a, "upper": b, "lower_at_bound": a_b, "upper_at_bound": b_b,
-                                               "values": np.asarray(pr["values"]), "chi2": np.asarray(pr["chi2"]),
-                                               "level": level}
-    return tree
 
 
 def curve_fit_summary(tree, result_file):

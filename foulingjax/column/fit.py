@@ -23,6 +23,7 @@ evaluations and no stored trajectory).
 from __future__ import annotations
 
 import math
+import sys
 import time
 
 import jax
@@ -236,43 +237,82 @@ class CurveObjective:
         return model_curves(systems, weights, self.grid, self.arr["pv"][i], self.arr["log10_scale"][i])
 
 
-def levenberg_marquardt(res_fn, z0, maxiter=40, tol=1e-5, lam0=1e-2, progress=None, compiled=None):
+def levenberg_marquardt(res_fn, z0, maxiter=40, tol=1e-5, lam0=1e-2, progress=None, compiled=None, mask=None,
+                        max_step=2.0):
     """Minimise sum(res_fn(z)^2) by Levenberg-Marquardt with a forward-mode Jacobian.
-    Stops when an accepted step lowers chi2 by less than ``tol`` relative (or no
-    damping finds a lower value). ``progress(iteration, chi2)`` is called after each
-    accepted step.
+
+    Converged when the undamped Gauss-Newton step predicts a further decrease of chi2
+    below ``tol`` relative (1e-5 of a chi2 of a thousand is 0.01, far below the 1 that
+    moves an interval), when three accepted steps in a row each gain less than ``tol``
+    relative, or when no damping finds a lower value. One step that gains little does
+    not by itself stop the fit: in a long curved valley a damped step may creep and the
+    next one stride. ``progress(iteration,
+    chi2)`` is called after each accepted step.
     Returns (z, chi2, iterations, n_evaluations, converged, J at z).
 
-    ``compiled``: optional (residuals, Jacobian) functions of z already compiled (then
-    ``res_fn`` is not used), so that repeated fits of one objective, the points of a
-    profile likelihood, compile once.
+    ``compiled``: optional compiled functions of z (then ``res_fn`` is not used), so
+    that repeated fits of one objective, the points of a profile likelihood, compile
+    once: either a pair (residuals, Jacobian), or one function returning (residuals,
+    Jacobian) together (one compilation instead of two; every trial step then also
+    yields the Jacobian an accepted step needs).
+
+    ``mask``: optional booleans, one per component of z; only the True components move
+    (the others stay at ``z0``: a profile point held inside the same compilation).
+
+    ``max_step``: the largest change of any component of z in one step (a trust region:
+    where the residuals hardly feel a parameter, the Gauss-Newton step is huge and would
+    throw a bounded parameter onto its bound, where the transform is flat and the fit
+    creeps back for many iterations).
 
     Raises:
         ValueError: if the residuals are not finite at ``z0`` (no step could be judged
             against a NaN, and the fit would report its start as converged).
     """
+    fj = None
     if compiled is None:
         f = jax.jit(res_fn)
         jf = jax.jit(jax.jacfwd(res_fn))
+    elif callable(compiled):
+        fj = compiled
     else:
         f, jf = compiled
+
+    def trial(zz):
+        return fj(zz) if fj is not None else (f(zz), None)
+
     z = jnp.asarray(z0, float)
-    r = f(z)
+    idx = np.arange(z.shape[0]) if mask is None else np.flatnonzero(np.asarray(mask, bool))
+    r, J = trial(z)
     chi2 = float(jnp.sum(r**2))
     if not np.isfinite(chi2):
         bad = int(np.sum(~np.isfinite(np.asarray(r))))
         raise ValueError(f"the fit's residuals are not finite at the start values ({bad} of {r.size} residuals "
                          "are NaN or infinite); check the start values and the data")
     lam, n_eval, conv, it = lam0, 1, False, 0
-    J = jf(z)
+    J = jf(z) if J is None else J
+    if idx.size == 0:
+        return z, chi2, 0, n_eval, True, J
+
+    def predicted(Js, g):
+        # chi2 decrease of the undamped Gauss-Newton step, g^T (J^T J)^+ g
+        Jn = np.nan_to_num(np.asarray(Js))
+        gn = np.asarray(g)
+        return float(gn @ np.linalg.pinv(Jn.T @ Jn, rcond=1e-12) @ gn)
+
+    small = 0
     for it in range(1, maxiter + 1):
-        g = J.T @ r
-        A = J.T @ J
+        Js = J[:, idx]
+        g = Js.T @ r
+        A = Js.T @ Js
+        if predicted(Js, g) < max(tol * chi2, 1e-12):
+            conv, it = True, it - 1
+            break
         improved = False
         for _ in range(12):
             step = -jnp.linalg.solve(A + lam * jnp.diag(jnp.diag(A) + 1e-12), g)
-            zn = z + step
-            rn = f(zn)
+            step = step * jnp.minimum(1.0, max_step / jnp.maximum(jnp.max(jnp.abs(step)), 1e-300))
+            zn = z.at[idx].add(step)
+            rn, Jn = trial(zn)
             n_eval += 1
             cn = float(jnp.sum(rn**2))
             if np.isfinite(cn) and cn < chi2:
@@ -282,25 +322,31 @@ def levenberg_marquardt(res_fn, z0, maxiter=40, tol=1e-5, lam0=1e-2, progress=No
         if not improved:
             conv = True
             break
-        rel = (chi2 - cn) / max(chi2, 1e-30)
+        small = small + 1 if chi2 - cn < tol * chi2 else 0
         z, r, chi2 = zn, rn, cn
         if progress is not None:
             progress(it, chi2)
         lam = max(lam / 3.0, 1e-9)
-        J = jf(z)
-        if rel < tol:
+        J = jf(z) if Jn is None else Jn
+        if small >= 3:
             conv = True
             break
+    else:
+        Js = J[:, idx]
+        conv = predicted(Js, Js.T @ r) < max(tol * chi2, 1e-12)
     return z, chi2, it, n_eval, conv, J
 
 
-def _compiled_physical(obj, numerics, free, held_names):
+def _compiled_physical(obj, numerics, free, held_names, combined=False):
     """Compiled residuals and forward-mode Jacobian of the physical objective in the
     unconstrained vector of the ``free`` parameters, with the values of ``held_names``
     as a traced argument: one compilation serves every fit of ``obj`` with the same
-    free set, whatever the held values (cached on ``obj``)."""
+    free set, whatever the held values (cached on ``obj``). Returns the pair (residuals,
+    Jacobian), or with ``combined`` one function returning both (one compilation; the
+    choice for a few free parameters, where the Jacobian costs little more than the
+    residuals)."""
     cache = obj.__dict__.setdefault("_compiled", {})
-    key = (id(numerics), free, held_names)
+    key = (id(numerics), free, held_names, bool(combined))
     if key not in cache:
         tr = Bounded({k: PHYSICAL_PARAMETERS[k] for k in free})
 
@@ -309,11 +355,16 @@ def _compiled_physical(obj, numerics, free, held_names):
             v.update({k: held[i] for i, k in enumerate(held_names)})
             return obj.residuals_physical(v, numerics)
 
-        cache[key] = (numerics, jax.jit(res), jax.jit(jax.jacfwd(res)))
-    return cache[key][1:]
+        if combined:
+            both = jax.jit(jax.jacfwd(lambda z, held: (res(z, held),) * 2, has_aux=True))
+            cache[key] = (numerics, lambda z, held: both(z, held)[::-1])
+        else:
+            cache[key] = (numerics, jax.jit(res), jax.jit(jax.jacfwd(res)))
+    return cache[key][1:] if not combined else cache[key][1]
 
 
-def fit_physical(obj: CurveObjective, start=None, fixed=None, numerics=None, maxiter=40, progress=None):
+def fit_physical(obj: CurveObjective, start=None, fixed=None, numerics=None, maxiter=40, progress=None, hold=(),
+                 combined=None):
     """Fit the shared parameters of the physical model to every column of ``obj``.
 
     Args:
@@ -323,6 +374,11 @@ def fit_physical(obj: CurveObjective, start=None, fixed=None, numerics=None, max
         numerics: the model's :class:`~foulingjax.column.models.PhysicalNumerics` (None: defaults).
         maxiter: Levenberg-Marquardt iterations at most.
         progress: optional callback progress(iteration, chi2) after each accepted step.
+        hold: names of parameters held at their start values inside the compilation of
+            the free set (the points of a profile likelihood: no new compilation).
+        combined: compile residuals and Jacobian as one function (None: when at most
+            three parameters are free, where the Jacobian costs little more than the
+            residuals and one compilation instead of two saves most of a short fit).
 
     Returns:
         dict with ``values``, ``chi2``, ``n_data``, ``iterations``, ``n_evaluations``,
@@ -336,23 +392,46 @@ def fit_physical(obj: CurveObjective, start=None, fixed=None, numerics=None, max
     numerics = PhysicalNumerics() if numerics is None else numerics
     fixed = dict(fixed or {})
     spec = {k: v for k, v in PHYSICAL_PARAMETERS.items() if k not in fixed}
+    bad = [k for k in hold if k not in spec]
+    if bad:
+        raise ValueError(f"hold must name free parameters ({', '.join(spec)}); got {', '.join(bad)}")
     tr = Bounded(spec)
     vals = {k: v[0] for k, v in spec.items()}
     vals.update({k: x for k, x in (start or {}).items() if k in spec})
-    f, jf = _compiled_physical(obj, numerics, tuple(spec), tuple(fixed))
+    from .models import check_capacity
+
+    check_capacity({**{k: v[0] for k, v in PHYSICAL_PARAMETERS.items()}, **vals, **fixed}, obj.conds, numerics)
+    combined = len(spec) <= 3 if combined is None else bool(combined)
     held = jnp.asarray([float(x) for x in fixed.values()], float)
+    if combined:
+        fj = _compiled_physical(obj, numerics, tuple(spec), tuple(fixed), combined=True)
+        compiled = lambda z: fj(z, held)  # noqa: E731
+    else:
+        f, jf = _compiled_physical(obj, numerics, tuple(spec), tuple(fixed))
+        compiled = (lambda z: f(z, held), lambda z: jf(z, held))
+    move = np.array([k not in hold for k in spec], bool)
 
     t0 = time.perf_counter()
     z, chi2, it, ne, conv, J = levenberg_marquardt(None, tr.to_z(vals), maxiter=maxiter, progress=progress,
-                                                   compiled=(lambda z: f(z, held), lambda z: jf(z, held)))
+                                                   compiled=compiled, mask=move)
     wall = time.perf_counter() - t0
     v = {k: float(x) for k, x in tr.from_z(z).items()}
     v.update(fixed)
+    # the covariance and the bounds concern the parameters that moved
+    J = np.asarray(J)[:, move]
+    z_all = z
+    z = np.asarray(z)[move]
+    spec = {k: s for k, s in spec.items() if k not in hold}
+    tr = Bounded(spec)
     n_data = int(J.shape[0]) - len(obj.cols)  # the offset priors are not data
     dof = max(n_data - len(spec), 1)
     # Gauss-Newton covariance in z, mapped to ln(parameter) by the transform's slope; a
     # parameter driven onto a bound (slope ~ 0) gets sd 0 and is reported as at its bound
     Jz = np.nan_to_num(np.asarray(J))
+    if Jz.shape[1] == 0:         # every free parameter held: a likelihood evaluation
+        return dict(values=v, chi2=chi2, n_data=n_data, reduced_chi2=chi2 / dof, iterations=it, n_evaluations=ne,
+                    converged=conv, wall_time_s=wall, covariance_log=np.zeros((0, 0)), free=[],
+                    z=np.asarray(z_all), at_bounds=[], not_constrained=[])
     cov_z = np.linalg.pinv(Jz.T @ Jz, rcond=1e-12)
     # a free parameter with weight on a direction the data do not see (an eigenvalue of
     # J^T J below 1e-12 of the largest: e.g. the quartz transport factor in a fit to glass
@@ -366,7 +445,7 @@ def fit_physical(obj: CurveObjective, start=None, fixed=None, numerics=None, max
     cov_scaled = cov * max(red, 1.0)
     at_bound = [k for k, d in zip(spec, dz) if d < 1e-6 * (tr.hi - tr.lo).max()]
     return dict(values=v, chi2=chi2, n_data=n_data, reduced_chi2=red, iterations=it, n_evaluations=ne,
-                converged=conv, wall_time_s=wall, covariance_log=cov_scaled, free=list(spec), z=np.asarray(z),
+                converged=conv, wall_time_s=wall, covariance_log=cov_scaled, free=list(spec), z=np.asarray(z_all),
                 at_bounds=at_bound, not_constrained=[k for k in unseen if k not in at_bound])
 
 
@@ -453,6 +532,9 @@ def predict_curves(values, conditions, n_cells=100, numerics=None, n_points=201,
         if not (math.isfinite(c0) and c0 > 0):
             raise ValueError(f"C0_per_mL must be a finite number > 0 (colloids per mL), got {c0!r}")
         pv = jnp.linspace(0.0, total_pv, n_points)
+        from .models import check_capacity
+
+        check_capacity(values, [c], numerics)
         systems, weights = physical_systems(v, c, n_cells, numerics)
         scale = math.log10(c0 * 1e6 * c["porosity"] * COLUMN_AREA * COLUMN_LENGTH)
         b, r = model_curves(systems, weights, grid, pv, scale, PHYSICAL_RETAINED)
@@ -480,7 +562,9 @@ def profile_interval(grid, chi2, best_value, best_chi2, level, lower_bound, uppe
     on each side of the minimum the interval ends where chi2 - chi2_min first exceeds
     ``level``, found by linear interpolation in ln(value) between the last point inside
     and the first outside. A side on which the profile never exceeds ``level`` extends to
-    the parameter's bound: the data do not bound the parameter on that side.
+    the parameter's bound: the data do not bound the parameter on that side. A side that
+    reaches a point whose chi2 is NaN (the model could not be evaluated there, e.g. beyond
+    the draws' asperity capacity) ends at the last point evaluated, also flagged.
 
     Args:
         grid: profile values of the parameter (any order), positive.
@@ -498,13 +582,17 @@ def profile_interval(grid, chi2, best_value, best_chi2, level, lower_bound, uppe
     pts = sorted(zip([float(g) for g in grid] + [float(best_value)], [float(c) for c in chi2] + [float(best_chi2)]))
     x = np.log([p[0] for p in pts])
     c = np.array([p[1] for p in pts])
-    i0 = int(np.argmin(c))
+    i0 = int(np.nanargmin(c))
     d = c - c[i0]
 
     def side(step, bound):
         i = i0
         while 0 <= i + step < len(c):
             j = i + step
+            if np.isnan(d[j]):
+                # a point the model cannot evaluate (beyond the draws' capacity): the
+                # interval ends at the last point evaluated, flagged like a bound
+                return float(np.exp(x[i])), True
             if d[j] > level:
                 t = (level - d[i]) / (d[j] - d[i])
                 return float(np.exp(x[i] + t * (x[j] - x[i]))), False
@@ -516,6 +604,22 @@ def profile_interval(grid, chi2, best_value, best_chi2, level, lower_bound, uppe
     return lo, hi, lo_b, hi_b
 
 
+def _within_capacity(obj, start, fixed, numerics, held):
+    """``start`` with its coverage lowered (when free and not the held parameter) so that
+    the mean asperity count of every column stays within the draws' capacity: a profile
+    point at a small radius then starts on the feasible side instead of failing."""
+    from .models import mean_count
+
+    if "coverage" in fixed or held == "coverage" or "coverage" not in start:
+        return start
+    v = {**{k: x[0] for k, x in PHYSICAL_PARAMETERS.items()}, **start, **fixed}
+    lam = max((float(mean_count(v, c)) for c in obj.conds if not c["favourable"]), default=0.0)
+    if lam <= numerics.capacity:
+        return start
+    return {**start, "coverage": max(float(start["coverage"]) * 0.9 * numerics.capacity / lam,
+                                     PHYSICAL_PARAMETERS["coverage"][1] * 1.01)}
+
+
 def profile_physical(obj: CurveObjective, name, grid, best, numerics=None, maxiter=6, progress=None, fixed=None):
     """Profile likelihood of one shared parameter: at each value of ``grid`` the
     parameter is held and the others re-fitted by Levenberg-Marquardt (``fixed``:
@@ -523,11 +627,13 @@ def profile_physical(obj: CurveObjective, name, grid, best, numerics=None, maxit
     ``best`` (the :func:`fit_physical` result): the grid values below the fitted value
     in decreasing order, then those above in increasing order, each point warm-started
     from its neighbour towards the optimum, so that every point starts in the valley.
-    Every point shares one compilation.
+    Every point shares the fit's compilation (the profiled parameter is held inside the
+    fit's free set).
 
     Returns:
         {``values``, ``chi2``, ``fits``}, in the order of ``grid`` (``fits``: the
-        re-fitted values of all parameters at each point). Each chi2 is an upper bound
+        re-fitted values of all parameters at each point; a point the model cannot
+        evaluate, beyond the draws' capacity, has chi2 NaN and fits None). Each chi2 is an upper bound
         of the profile (``maxiter`` iterations). The 2-sigma interval is where chi2 -
         chi2_min < 4 (:func:`profile_interval`); chi2_min is the lower of the fit and
         the profile: a profile point below the fit means the fit stopped short of the
@@ -545,7 +651,16 @@ def profile_physical(obj: CurveObjective, name, grid, best, numerics=None, maxit
     for n, i in enumerate(order):
         if n > 0 and (grid[i] >= b) != (grid[order[n - 1]] >= b):
             start = first                      # the upward walk starts again at the fit
-        r = fit_physical(obj, start=start, fixed={**fixed, name: grid[i]}, numerics=numerics, maxiter=maxiter)
+        try:
+            r = fit_physical(obj, start=_within_capacity(obj, {**start, name: grid[i]}, fixed, numerics, name),
+                             fixed=fixed, numerics=numerics, maxiter=maxiter, hold=(name,))
+        except ValueError as e:
+            # beyond what the model can evaluate (check_capacity): no chi2 there
+            out[i], fits[i] = float("nan"), None
+            if progress is not None:
+                progress(name, grid[i], float("nan"))
+            print(f"profile {name} = {grid[i]:.3g}: {e}", file=sys.stderr, flush=True)
+            continue
         out[i] = r["chi2"]
         fits[i] = {k: float(v) for k, v in r["values"].items()}
         start = {k: v for k, v in r["values"].items() if k != name and k not in fixed}

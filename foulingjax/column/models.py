@@ -82,7 +82,7 @@ from ..constants import to_kT
 from ..deposition import (log_attachment_efficiency_rough, log_secondary_minimum_capture,
                           tufenkji_elimelech_eta0)
 from ..interactions.dlvo import DLVOModel, DLVOParams, find_barrier
-from ..roughness import Roughness, make_draws
+from ..roughness import Roughness, make_draws, mean_asperity_count
 from .curves import COLUMN_LENGTH, zeta_model
 from .solver import ColumnSystem
 
@@ -124,8 +124,8 @@ PHYSICAL_PARAMETERS = {
     "transport_glass": (0.755, 0.3, 3.0, "", "multiplies the Tufenkji-Elimelech eta0 in glass beads"),
     "transport_quartz": (1.67, 0.3, 5.0, "", "multiplies the Tufenkji-Elimelech eta0 in quartz sand (angular grains)"),
     "peclet": (44.0, 30.0, 3000.0, "", "column Peclet number v L / D"),
-    "asperity_radius": (39e-9, 5e-9, 300e-9, "m", "asperity radius R_asp"),
-    "coverage": (0.043, 1e-4, 0.3, "", "asperity coverage S_cov"),
+    "asperity_radius": (24e-9, 5e-9, 300e-9, "m", "asperity radius R_asp"),
+    "coverage": (0.042, 1e-4, 0.3, "", "asperity coverage S_cov"),
     "zeta_spread": (0.95, 0.01, 1.0, "", "log-normal spread of the colloid zeta potential"),
     "escape_prefactor": (6.3e-5, 1e-8, 10.0, "1/s", "Kramers attempt rate nu of escape from the secondary well"),
     "surface_velocity": (0.05, 1e-3, 0.5, "", "velocity of crawling (grain-surface) colloids over v"),
@@ -205,32 +205,87 @@ def structure_systems(name, v, dispersion, n_cells):
 
 class PhysicalNumerics:
     """Static numerics of the physical model: Gauss-Hermite classes, Monte Carlo draws of
-    the asperity positions (common random numbers, fixed seed), barrier scan points."""
+    the asperity positions (common random numbers, fixed seed), barrier scan points.
 
-    def __init__(self, n_classes=5, realizations=4, n_window=8, points=160, seed=0, k_max=48):
+    Args:
+        n_classes: Gauss-Hermite classes of the colloid zeta potential (log-normal).
+        realizations: surface realisations (the same for every asperity count).
+        n_window: consecutive asperity counts marginalised, a window that moves with
+            the Poisson mean (the mean counts of the Li columns are about 3-50).
+        points: separations of the barrier scan.
+        seed: seed of the draws (the same random numbers for every evaluation).
+        k_max: the largest count the draws hold; mean counts above ``k_max - (n_window
+            - 1)/2`` (the ``capacity``) give NaN attachment (see :func:`class_rates`).
+        taper: counts over which the window's edges are weighted down to 0, so that
+            the objective is continuous where the window moves (see
+            :func:`foulingjax.deposition.log_attachment_efficiency_rough`; 0: a hard
+            window, whose jumps stall Levenberg-Marquardt in ripples of about one chi2).
+    """
+
+    def __init__(self, n_classes=5, realizations=4, n_window=16, points=80, seed=0, k_max=128, taper=3.0):
         self.nodes, w = np.polynomial.hermite_e.hermegauss(n_classes)
         self.weights = w / w.sum()
         self.realizations, self.n_window, self.points = realizations, n_window, points
-        self.draws = make_draws(jax.random.PRNGKey(seed), (k_max + 1, realizations, k_max))
+        self.taper = float(taper)
+        self.k_max = int(k_max)
+        #: the largest mean count the draws represent: the window's centre at the last
+        #: counts they hold
+        self.capacity = k_max - 0.5 * (n_window - 1)
+        # nested draws: every count uses the same asperity slots, so count k + 1 is count
+        # k plus one asperity; the per-count estimates are then correlated and the
+        # expectation varies smoothly with the Poisson mean (independent draws per count
+        # give it ripples of about one chi2 in the column fits)
+        base = make_draws(jax.random.PRNGKey(seed), (realizations, k_max))
+        self.draws = type(base)(*(jnp.broadcast_to(x[None], (k_max + 1,) + x.shape) for x in base))
         self.model = DLVOModel(vdw="gregory", edl="hhf")
+
+
+def _dlvo_params(c, zeta_colloid):
+    return DLVOParams(radius=0.5e-6 * c["colloid_um"], hamaker=HAMAKER[c["medium"]], zeta_particle=zeta_colloid,
+                      zeta_surface=1e-3 * c["zeta_collector_mV"], ionic_strength=c["IS_mM"], temperature=TEMPERATURE)
+
+
+def mean_count(v, c):
+    """The Poisson mean asperity count lambda under a colloid of column ``c`` at the
+    roughness of ``v`` (the same for every charge class)."""
+    return mean_asperity_count(_dlvo_params(c, 1e-3 * c["zeta_colloid_mV"]),
+                               Roughness(v["asperity_radius"], v["coverage"]))
 
 
 def class_rates(v, c, numerics: PhysicalNumerics):
     """Per-class ln alpha_p (natural log), ln alpha_sec and the secondary-well depth (kT)
-    for an unfavourable column ``c``; arrays of shape (n_classes,)."""
+    for an unfavourable column ``c``; arrays of shape (n_classes,). ln alpha_p is NaN
+    where the mean asperity count exceeds ``numerics.capacity`` (the draws hold too few
+    asperities for that surface: a fit's step there is rejected, and a fit or a
+    prediction that starts there stops with an error naming the limit)."""
     zc = 1e-3 * c["zeta_colloid_mV"] * jnp.exp(v["zeta_spread"] * jnp.asarray(numerics.nodes))
     rough = Roughness(v["asperity_radius"], v["coverage"])
+    ok = mean_count(v, c) <= numerics.capacity
 
     def one(zp):
-        p = DLVOParams(radius=0.5e-6 * c["colloid_um"], hamaker=HAMAKER[c["medium"]], zeta_particle=zp,
-                       zeta_surface=1e-3 * c["zeta_collector_mV"], ionic_strength=c["IS_mM"],
-                       temperature=TEMPERATURE)
+        p = _dlvo_params(c, zp)
         la = log_attachment_efficiency_rough(p, rough, numerics.model, numerics.draws, numerics.n_window,
-                                             numerics.points)
+                                             numerics.points, normalised=True, taper=numerics.taper)
         depth = -to_kT(find_barrier(p, numerics.model).secondary_min, TEMPERATURE)
-        return la, log_secondary_minimum_capture(depth), depth
+        return jnp.where(ok, la, jnp.nan), log_secondary_minimum_capture(depth), depth
 
     return jax.vmap(one)(zc)
+
+
+def check_capacity(v, conditions, numerics: PhysicalNumerics):
+    """Raise a ValueError, naming the roughness and the limit, when the mean asperity
+    count of an unfavourable column at ``v`` exceeds the draws' capacity (host-side, before
+    a fit or a prediction starts)."""
+    for c in conditions:
+        if c["favourable"]:
+            continue
+        lam = float(mean_count({k: float(v[k]) for k in ("asperity_radius", "coverage")}, c))
+        if not lam <= numerics.capacity:
+            raise ValueError(
+                f"asperity_radius = {float(v['asperity_radius']):.3g} m and coverage = {float(v['coverage']):.3g} give "
+                f"{lam:.0f} asperities on average under a colloid ({c['medium']}, {c['IS_mM']:g} mM); the column "
+                f"model's draws hold at most {numerics.capacity:.0f} (k_max = {numerics.k_max}): use a larger "
+                "radius, a smaller coverage or a larger k_max")
 
 
 def physical_systems(v, c, n_cells, numerics: PhysicalNumerics):
