@@ -59,8 +59,28 @@ def test_calibration_bench_times_the_right_gradient(tmp_path):
     text = text.replace('file = "data/', f'file = "{root}/calibration/data/')
     text = text.replace("realizations = 4", "realizations = 1").replace("points = 160", "points = 60")
     (tmp_path / "small.toml").write_text(text)
-    # the column-curve loss of the demo on two quartz columns and small numerics
+    r = run_calibration_bench(repeat=1, demo_fit=False, config=tmp_path / "small.toml", curves=False)
+    for key in ("loss_s", "grad_s", "grad_over_forward"):
+        assert np.isfinite(r[key]) and r[key] > 0
+    # the timed gradient is the loss's gradient (central finite differences)
+    assert r["grad_fd_max_rel_error"] < 1e-4
+
+
+@pytest.mark.slow
+def test_calibration_bench_times_the_right_curve_gradient(tmp_path):
+    # the column-curve loss of the demo on two quartz columns and small numerics (its
+    # two compilations take most of a minute: in the slow set; the gradient of the same
+    # physical observable against central differences is in the default run)
     from importlib.resources import files
+    from pathlib import Path
+
+    from foulingjax.bench.calibration import run_calibration_bench
+
+    root = Path(__file__).resolve().parents[1]
+    text = (root / "calibration" / "li_glass.toml").read_text()
+    text = text.replace('file = "data/', f'file = "{root}/calibration/data/')
+    text = text.replace("realizations = 4", "realizations = 1").replace("points = 160", "points = 60")
+    (tmp_path / "small.toml").write_text(text)
 
     ctext = (files("foulingjax") / "data" / "li_columns_demo.toml").read_text()
     ctext = ctext.replace('file = "johnson_columns_li.csv"', f'file = "{root}/calibration/data/johnson_columns_li.csv"')
@@ -70,11 +90,10 @@ def test_calibration_bench_times_the_right_gradient(tmp_path):
     (tmp_path / "curves.toml").write_text(ctext)
     r = run_calibration_bench(repeat=2, demo_fit=False, config=tmp_path / "small.toml",
                               curve_config=tmp_path / "curves.toml")
-    for key in ("loss_s", "grad_s", "grad_over_forward", "curve_loss_s", "curve_grad_s", "curve_grad_over_forward"):
+    for key in ("curve_loss_s", "curve_grad_s", "curve_grad_over_forward"):
         assert np.isfinite(r[key]) and r[key] > 0
     assert r["curve_n_columns"] >= 2 and r["curve_n_parameters"] == 2
-    # the timed gradients are the losses' gradients (central finite differences)
-    assert r["grad_fd_max_rel_error"] < 1e-4
+    # the timed gradient is the curve loss's gradient (central finite differences)
     assert r["curve_grad_fd_max_rel_error"] < 1e-4
 
 
