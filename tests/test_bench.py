@@ -46,20 +46,27 @@ def test_langevin_bench_small_is_physical():
     assert all(w["msd_rel_error"] < 4 * floor for w in wp if w["solver"] == "exact")
 
 
-def test_calibration_bench_times_the_right_gradient(tmp_path):
+def _small_plateau_config(tmp_path):
+    """The plateau loss of calibration/li_glass.toml on a coarser surface sample (1
+    realization, 60 profile points instead of 4 and 160): the same program on smaller
+    arrays. Returns (repository root, config path)."""
     from pathlib import Path
 
-    from foulingjax.bench.calibration import run_calibration_bench
-
-    # the demo's loss on a coarser surface sample (1 realization, 60 profile points
-    # instead of 4 and 160): the same program on smaller arrays (the test's time is
-    # mostly the two compilations: 18 -> 16 s)
     root = Path(__file__).resolve().parents[1]
     text = (root / "calibration" / "li_glass.toml").read_text()
     text = text.replace('file = "data/', f'file = "{root}/calibration/data/')
     text = text.replace("realizations = 4", "realizations = 1").replace("points = 160", "points = 60")
     (tmp_path / "small.toml").write_text(text)
-    r = run_calibration_bench(repeat=1, demo_fit=False, config=tmp_path / "small.toml", curves=False)
+    return root, tmp_path / "small.toml"
+
+
+def test_calibration_bench_times_the_right_gradient(tmp_path):
+    from foulingjax.bench.calibration import run_calibration_bench
+
+    # the plateau loss on a coarser surface sample (the test's time is mostly the two
+    # compilations)
+    root, small = _small_plateau_config(tmp_path)
+    r = run_calibration_bench(repeat=1, demo_fit=False, config=small, curves=False)
     for key in ("loss_s", "grad_s", "grad_over_forward"):
         assert np.isfinite(r[key]) and r[key] > 0
     # the timed gradient is the loss's gradient (central finite differences)
@@ -72,15 +79,10 @@ def test_calibration_bench_times_the_right_curve_gradient(tmp_path):
     # two compilations take most of a minute: in the slow set; the gradient of the same
     # physical observable against central differences is in the default run)
     from importlib.resources import files
-    from pathlib import Path
 
     from foulingjax.bench.calibration import run_calibration_bench
 
-    root = Path(__file__).resolve().parents[1]
-    text = (root / "calibration" / "li_glass.toml").read_text()
-    text = text.replace('file = "data/', f'file = "{root}/calibration/data/')
-    text = text.replace("realizations = 4", "realizations = 1").replace("points = 160", "points = 60")
-    (tmp_path / "small.toml").write_text(text)
+    root, small = _small_plateau_config(tmp_path)
 
     ctext = (files("foulingjax") / "data" / "li_columns_demo.toml").read_text()
     ctext = ctext.replace('file = "johnson_columns_li.csv"', f'file = "{root}/calibration/data/johnson_columns_li.csv"')
@@ -88,7 +90,7 @@ def test_calibration_bench_times_the_right_curve_gradient(tmp_path):
     ctext = ctext.replace("n_cells = 50", "n_cells = 30").replace("n_classes = 5", "n_classes = 3")
     ctext = ctext.replace("realizations = 4", "realizations = 2").replace("points = 160", "points = 80")
     (tmp_path / "curves.toml").write_text(ctext)
-    r = run_calibration_bench(repeat=2, demo_fit=False, config=tmp_path / "small.toml",
+    r = run_calibration_bench(repeat=2, demo_fit=False, config=small,
                               curve_config=tmp_path / "curves.toml")
     for key in ("curve_loss_s", "curve_grad_s", "curve_grad_over_forward"):
         assert np.isfinite(r[key]) and r[key] > 0
