@@ -150,3 +150,28 @@ def test_backend_errors_and_fallback(monkeypatch, tmp_path):
     finally:
         native._STATE.clear()
         native._STATE.update(saved)
+
+
+def test_kernels_refuse_indices_and_shapes_out_of_bounds():
+    """A neighbour index outside [0, N] or buffers of the wrong shape stop the call with
+    an error instead of reading or writing outside a buffer."""
+    assert native.available()
+    n, k = 4, 3
+    pos = jnp.asarray(np.random.default_rng(0).uniform(0, 3, (n, 3)))
+    z3, zk = jnp.zeros((n, 3)), jnp.zeros((3, n, k))
+    args = dict(vel=z3, omg=z3, hist=zk, touching=jnp.zeros((n, k), bool), radius=jnp.full(n, 0.5),
+                mass=jnp.ones(n), active=jnp.ones(n, bool), fixed=jnp.zeros(n, bool),
+                params=jnp.asarray([1e3, 0.5, 0.3, 0.5, 0.3, 1e-3, 3.0, 3.0, 3.0]))
+
+    def call(idx, p=pos):
+        return native._ffi(p, args["vel"], args["omg"], idx, args["hist"], args["touching"], args["radius"],
+                           args["mass"], args["active"], args["fixed"], args["params"], 1)
+
+    good = jnp.full((n, k), n, jnp.int32).at[0, 0].set(1).at[1, 0].set(0)
+    jax.block_until_ready(call(good))
+    with pytest.raises(Exception, match="outside"):
+        jax.block_until_ready(call(good.at[2, 1].set(-1)))
+    with pytest.raises(Exception, match="outside"):
+        jax.block_until_ready(call(good.at[2, 1].set(n + 7)))
+    with pytest.raises(Exception, match="max_disp2"):
+        jax.block_until_ready(native.max_disp2(pos, pos[:2], (3.0, 3.0, 3.0)))

@@ -33,6 +33,18 @@ static ffi::Error HookePairs(ffi::Buffer<T> pos, ffi::Buffer<T> vel, ffi::Buffer
   const auto dims = idx.dimensions();
   if (dims.size() != 2) return ffi::Error::InvalidArgument("idx must be (N, K)");
   const int64_t n = dims[0], K = dims[1];
+  // every buffer is read or written by index: refuse any shape that would take an index
+  // out of its bounds (a heap write there corrupts memory far from the cause)
+  if (pos.element_count() != 3 * n || vel.element_count() != 3 * n || omg.element_count() != 3 * n ||
+      hist.element_count() != 3 * n * K || touch_in.element_count() != n * K ||
+      radius.element_count() != n || mass.element_count() != n || active.element_count() != n ||
+      fixed.element_count() != n || params.element_count() < 9 ||
+      force->element_count() != 3 * n || torque->element_count() != 3 * n ||
+      hist_out->element_count() != 3 * n * K || touch_out->element_count() != n * K)
+    return ffi::Error::InvalidArgument("hooke_pairs: buffer shapes do not match idx (N, K)");
+  for (int64_t q = 0; q < n * K; ++q)
+    if (idx.typed_data()[q] < 0 || idx.typed_data()[q] > n)
+      return ffi::Error::InvalidArgument("hooke_pairs: a neighbour index is outside [0, N]");
   const F* P = pos.typed_data();
   const F* V = vel.typed_data();
   const F* W = omg.typed_data();
@@ -234,6 +246,8 @@ static ffi::Error CellNeighbors(ffi::Buffer<T> pos, ffi::Buffer<T> params, int64
   using F = ffi::NativeType<T>;
   const auto dims = idx->dimensions();
   const int64_t n = dims[0], K = dims[1];
+  if (pos.element_count() != 3 * n || params.element_count() < 4 || count->element_count() != 1)
+    return ffi::Error::InvalidArgument("cell_neighbors: buffer shapes do not match idx (N, K)");
   const F* P = pos.typed_data();
   const F* prm = params.typed_data();
   const F L[3] = {prm[0], prm[1], prm[2]};
@@ -320,6 +334,8 @@ static ffi::Error MaxDisp2(ffi::Buffer<T> pos, ffi::Buffer<T> ref, ffi::Buffer<T
                            ffi::ResultBuffer<T> out) {
   using F = ffi::NativeType<T>;
   const int64_t n = pos.dimensions()[0];
+  if (pos.element_count() != 3 * n || ref.element_count() != 3 * n || params.element_count() < 3)
+    return ffi::Error::InvalidArgument("max_disp2: positions must be (N, 3), the same shape as the reference");
   const F* P = pos.typed_data();
   const F* Q = ref.typed_data();
   const F* L = params.typed_data();
