@@ -100,7 +100,7 @@ def _fit_and_store(obj, num, a, start):
                        progress=lambda it, c: print(f"iteration {it}: chi2 {c:.2f}", file=sys.stderr, flush=True))
     print(json.dumps(res["values"]), file=sys.stderr, flush=True)
     v = {k: jnp.asarray(x) for k, x in res["values"].items()}
-    curves = obj.all_curves_physical(v, num)
+    curves = obj.compiled_curves_physical(num)(v)
     metrics = [column_metrics(obj, i, b, r) for i, (b, r) in enumerate(curves)]
     for m, (b, r) in zip(metrics, curves):
         m.update(btec_model=np.asarray(b).tolist(), rp_model=np.asarray(r).tolist())

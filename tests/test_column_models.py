@@ -274,8 +274,16 @@ def test_predicted_curves_are_checked_before_they_are_returned(monkeypatch):
 
     v = {k: x[0] for k, x in PHYSICAL_PARAMETERS.items()}
     row = {"medium": "glass", "colloid_um": 1.1, "velocity_mday": 4.0, "IS_mM": 6.0, "C0_per_mL": 3e6}
-    for shift, match in ((0.5, "log10 C/C0 of the effluent"), (float("nan"), "log10 C/C0 of the effluent")):
-        monkeypatch.setattr(cf, "model_curves", lambda *a, s=shift: (jnp.zeros(5) + s, jnp.zeros(10)))
+    real = cf.solve_split
+
+    def scaled(factor):    # the solver's effluent times a factor (> 1: above C0; NaN)
+        def solve(system, grid, **kw):
+            sol = real(system, grid, **kw)
+            return sol._replace(effluent=sol.effluent * factor)
+        return solve
+
+    for factor, match in ((10**0.5, "log10 C/C0 of the effluent"), (float("nan"), "log10 C/C0 of the effluent")):
+        monkeypatch.setattr(cf, "solve_split", scaled(factor))
         with pytest.raises(ValueError, match=match) as e:
             cf.predict_curves(v, [row], n_cells=20, numerics=PhysicalNumerics(**SMALL), n_points=5)
         assert "condition 1 (glass, 6.0 mM, 4.0 m/day)" in str(e.value)
@@ -351,3 +359,22 @@ def test_surfaces_beyond_the_draws_capacity_are_refused_not_biased():
         check_capacity(v, obj.conds, num)
     with pytest.raises(ValueError, match="hold at most"):
         fit_physical(obj, start={"asperity_radius": 5e-9, "coverage": 0.3}, numerics=num, maxiter=1)
+
+
+def test_batched_columns_equal_each_column_solved_alone():
+    """The objective solves every column's systems in one vmapped batch (the attachment
+    step of all unfavourable columns included); each column's curves equal those of the
+    column solved on its own, system by system (the same model on another code path),
+    whichever other columns share the batch."""
+    cols = {c.column_id: c for c in load_curves()}
+    obj = CurveObjective([cols["glass-R"], cols["quartz-S"], cols["glass-B"]], n_cells=20)
+    num = PhysicalNumerics(**SMALL)
+    v = {k: jnp.asarray(x[0]) for k, x in PHYSICAL_PARAMETERS.items()}
+    batched = obj.compiled_curves_physical(num)(v)
+    assert len(batched) == 3
+    one = jax.jit(lambda v, i: obj.curves_physical(v, num, i), static_argnums=1)
+    for i in (1, 2):      # an unfavourable column behind another, and a favourable one
+        b1, r1 = one(v, i)
+        np.testing.assert_allclose(np.asarray(batched[i][0]), np.asarray(b1), rtol=0, atol=1e-9)
+        np.testing.assert_allclose(np.asarray(batched[i][1]), np.asarray(r1), rtol=0, atol=1e-9)
+    assert float(np.ptp(np.asarray(batched[1][1]))) > 0.1     # a profile with a shape, not a constant

@@ -153,7 +153,7 @@ def run_curve_fit_tree(obj, num, res, fixed, cfg, config_path, text):
     """The result tree of a curve fit ``res`` (:func:`foulingjax.column.fit.fit_physical`):
     parameters with their Gauss-Newton intervals, metrics and curves per column."""
     v = {k: jnp.asarray(x) for k, x in res["values"].items()}
-    curves = obj.all_curves_physical(v, num)
+    curves = obj.compiled_curves_physical(num)(v)
     metrics = [column_metrics(obj, i, b, r) for i, (b, r) in enumerate(curves)]
     sd = np.sqrt(np.clip(np.diag(res["covariance_log"]), 0, None))
     params = {}

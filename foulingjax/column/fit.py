@@ -33,8 +33,8 @@ import numpy as np
 from ..checks import check_output
 from .curves import (COLUMN_AREA, COLUMN_LENGTH, LOG10_QUANTIFICATION_LIMIT, SEGMENT_EDGES, SEGMENT_MIDS_M,
                      peaked)
-from .models import (PHYSICAL_PARAMETERS, PHYSICAL_RETAINED, STRUCTURES, PhysicalNumerics, conditions_of, physical_systems,
-                     structure_systems)
+from .models import (PHYSICAL_PARAMETERS, PHYSICAL_RETAINED, STRUCTURES, PhysicalNumerics, physical_systems_batch,
+                     conditions_of, physical_systems, structure_systems)
 from .solver import make_grid, segment_integrals, solve_split
 
 __all__ = ["CurveObjective", "levenberg_marquardt", "fit_physical", "fit_structure", "column_metrics",
@@ -191,22 +191,29 @@ class CurveObjective:
     def all_curves_physical(self, v, numerics):
         """(log10 BTEC at the data's PV, log10 RP) of every column, all systems solved
         in one vmapped call (one compilation for any number of columns)."""
-        per = [physical_systems(v, c, self.grid.n_cells, numerics) for c in self.conds]
-        flat = [s for systems, _ in per for s in systems]
-        batch = jax.tree_util.tree_map(lambda *x: jnp.stack(x), *flat)
+        # every column's systems (and every unfavourable column's attachment step) in
+        # one vmapped computation: one compiled copy for any number of columns
+        batch, w = physical_systems_batch(v, self.conds, numerics)
         sols = jax.vmap(lambda s: solve_split(s, self.grid, check=False))(batch)
-        out, k = [], 0
-        for i, (systems, weights) in enumerate(per):
-            m = len(systems)
-            w = jnp.asarray(weights)
-            eff = w @ sols.effluent[k:k + m]
-            ret = jnp.einsum("j,jsn->n", w, sols.final[k:k + m][:, np.asarray(PHYSICAL_RETAINED)])
-            k += m
+        w = jnp.asarray(w, sols.effluent.dtype)
+        effluent = w @ sols.effluent
+        retained = w @ jnp.sum(sols.final[:, np.asarray(PHYSICAL_RETAINED)], axis=1)
+        out = []
+        for i in range(len(self.conds)):
+            eff, ret = effluent[i], retained[i]
             b = jnp.interp(self.arr["pv"][i], sols.times[0], eff)
             seg = segment_integrals(ret, SEGMENT_EDGES)
             out.append((jnp.log10(jnp.maximum(b, LOG10_FLOOR)),
                         jnp.log10(jnp.maximum(seg, LOG10_FLOOR)) + self.arr["log10_scale"][i]))
         return out
+
+    def compiled_curves_physical(self, numerics):
+        """:meth:`all_curves_physical` compiled for ``numerics`` (one compilation per
+        objective and numerics, cached): a function of the parameter dict ``v``."""
+        cache = self.__dict__.setdefault("_compiled_curves", {})
+        if id(numerics) not in cache:
+            cache[id(numerics)] = (numerics, jax.jit(lambda v: self.all_curves_physical(v, numerics)))
+        return cache[id(numerics)][1]
 
     def residuals_physical(self, v, numerics):
         """Weighted residuals of the physical model over every column, concatenated.
@@ -520,24 +527,42 @@ def predict_curves(values, conditions, n_cells=100, numerics=None, n_points=201,
             (naming the condition) if the model's effluent exceeds C0 or a curve is NaN.
     """
     numerics = PhysicalNumerics() if numerics is None else numerics
-    out = []
-    v = {k: jnp.asarray(x) for k, x in values.items()}
+    from .models import check_capacity
+
+    # every row validated before anything compiles
+    rows = []
     for row in conditions:
-        inj = float(row.get("injection_pv", injection_pv))
-        grid = make_grid(n_cells, inj, total_pv)
         c = conditions_of(row["medium"], float(row["colloid_um"]), float(row["velocity_mday"]), float(row["IS_mM"]),
                           row.get("chemistry", "unfavorable") == "favorable", row.get("zeta_colloid_mV"),
                           row.get("zeta_collector_mV"))
         c0 = float(row["C0_per_mL"])
         if not (math.isfinite(c0) and c0 > 0):
             raise ValueError(f"C0_per_mL must be a finite number > 0 (colloids per mL), got {c0!r}")
-        pv = jnp.linspace(0.0, total_pv, n_points)
-        from .models import check_capacity
-
         check_capacity(values, [c], numerics)
-        systems, weights = physical_systems(v, c, n_cells, numerics)
-        scale = math.log10(c0 * 1e6 * c["porosity"] * COLUMN_AREA * COLUMN_LENGTH)
-        b, r = model_curves(systems, weights, grid, pv, scale, PHYSICAL_RETAINED)
+        rows.append((row, c, float(row.get("injection_pv", injection_pv)),
+                     math.log10(c0 * 1e6 * c["porosity"] * COLUMN_AREA * COLUMN_LENGTH)))
+    v = {k: jnp.asarray(x) for k, x in values.items()}
+    pv = jnp.linspace(0.0, total_pv, n_points)
+    curves = [None] * len(rows)
+    # the rows of one injection duration share a grid: one compiled, batched solve
+    for inj in dict.fromkeys(r[2] for r in rows):
+        idx = [k for k, r in enumerate(rows) if r[2] == inj]
+        grid = make_grid(n_cells, inj, total_pv)
+        conds = [rows[k][1] for k in idx]
+
+        def group(v, conds=conds, grid=grid):
+            batch, w = physical_systems_batch(v, conds, numerics)
+            sols = jax.vmap(lambda s: solve_split(s, grid, times=pv, check=False))(batch)
+            w = jnp.asarray(w, sols.effluent.dtype)
+            return w @ sols.effluent, segment_integrals(
+                w @ jnp.sum(sols.final[:, np.asarray(PHYSICAL_RETAINED)], axis=1), SEGMENT_EDGES)
+
+        eff, seg = jax.jit(group)(v)
+        for j, k in enumerate(idx):
+            curves[k] = (jnp.log10(jnp.maximum(eff[j], LOG10_FLOOR)),
+                         jnp.log10(jnp.maximum(seg[j], LOG10_FLOOR)) + rows[k][3])
+    out = []
+    for (row, c, _, _), (b, r) in zip(rows, curves):
         # outputs checked before they are returned: the effluent of a column fed at C0
         # never exceeds C0 (its response is a non-negative kernel of mass fraction <= 1
         # convolved with the inlet; 1e-3 in log10 allows for the solver's rounding), and

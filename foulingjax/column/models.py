@@ -86,7 +86,7 @@ from ..roughness import Roughness, make_draws, mean_asperity_count
 from .curves import COLUMN_LENGTH, zeta_model
 from .solver import ColumnSystem
 
-__all__ = ["STRUCTURES", "PHYSICAL_PARAMETERS", "PHYSICAL_RETAINED", "PHYSICAL_STATES", "PhysicalNumerics", "structure_systems", "physical_systems", "ColumnConditions",
+__all__ = ["STRUCTURES", "PHYSICAL_PARAMETERS", "PHYSICAL_RETAINED", "PHYSICAL_STATES", "PhysicalNumerics", "structure_systems", "physical_systems", "physical_systems_batch", "class_rates_many", "ColumnConditions",
            "conditions_of", "POROSITY", "HAMAKER"]
 
 POROSITY = {"glass": 0.375, "quartz": 0.36}
@@ -245,6 +245,16 @@ def _dlvo_params(c, zeta_colloid):
                       zeta_surface=1e-3 * c["zeta_collector_mV"], ionic_strength=c["IS_mM"], temperature=TEMPERATURE)
 
 
+def _condition_arrays(conditions):
+    """The fields of several columns that the attachment step reads, as arrays (one
+    entry per column), so that the columns batch into one vmapped computation."""
+    return {"colloid_um": jnp.asarray([c["colloid_um"] for c in conditions], float),
+            "hamaker": jnp.asarray([HAMAKER[c["medium"]] for c in conditions], float),
+            "zeta_colloid_mV": jnp.asarray([c["zeta_colloid_mV"] for c in conditions], float),
+            "zeta_collector_mV": jnp.asarray([c["zeta_collector_mV"] for c in conditions], float),
+            "IS_mM": jnp.asarray([c["IS_mM"] for c in conditions], float)}
+
+
 def mean_count(v, c):
     """The Poisson mean asperity count lambda under a colloid of column ``c`` at the
     roughness of ``v`` (the same for every charge class)."""
@@ -257,19 +267,48 @@ def class_rates(v, c, numerics: PhysicalNumerics):
     for an unfavourable column ``c``; arrays of shape (n_classes,). ln alpha_p is NaN
     where the mean asperity count exceeds ``numerics.capacity`` (the draws hold too few
     asperities for that surface: a fit's step there is rejected, and a fit or a
-    prediction that starts there stops with an error naming the limit)."""
-    zc = 1e-3 * c["zeta_colloid_mV"] * jnp.exp(v["zeta_spread"] * jnp.asarray(numerics.nodes))
+    prediction that starts there stops with an error naming the limit). One column of
+    :func:`class_rates_many`."""
+    la, lsec, depth = class_rates_many(v, [c], numerics)
+    return la[0], lsec[0], depth[0]
+
+
+def class_rates_many(v, conditions, numerics: PhysicalNumerics):
+    """:func:`class_rates` of several unfavourable columns in one vmapped computation:
+    one copy of the barrier and attachment graph for any number of columns, which is
+    what a fit over many columns compiles.
+
+    Args:
+        v: shared parameter values by name (``PHYSICAL_PARAMETERS``; may be traced).
+        conditions: the columns' :class:`ColumnConditions`.
+        numerics: the model's :class:`PhysicalNumerics`.
+
+    Returns:
+        (ln alpha_p, ln alpha_sec, depth in kT), each of shape (n_columns, n_classes).
+    """
+    if not conditions:
+        e = jnp.zeros((0, len(numerics.weights)))
+        return e, e, e
+    arr = _condition_arrays(conditions)
     rough = Roughness(v["asperity_radius"], v["coverage"])
-    ok = mean_count(v, c) <= numerics.capacity
+    nodes = jnp.asarray(numerics.nodes)
 
-    def one(zp):
-        p = _dlvo_params(c, zp)
-        la = log_attachment_efficiency_rough(p, rough, numerics.model, numerics.draws, numerics.n_window,
-                                             numerics.points, normalised=True, taper=numerics.taper)
-        depth = -to_kT(find_barrier(p, numerics.model).secondary_min, TEMPERATURE)
-        return jnp.where(ok, la, jnp.nan), log_secondary_minimum_capture(depth), depth
+    def column(a):
+        p0 = DLVOParams(radius=0.5e-6 * a["colloid_um"], hamaker=a["hamaker"],
+                        zeta_particle=1e-3 * a["zeta_colloid_mV"], zeta_surface=1e-3 * a["zeta_collector_mV"],
+                        ionic_strength=a["IS_mM"], temperature=TEMPERATURE)
+        ok = mean_asperity_count(p0, rough) <= numerics.capacity
 
-    return jax.vmap(one)(zc)
+        def one(zp):
+            p = p0._replace(zeta_particle=zp)
+            la = log_attachment_efficiency_rough(p, rough, numerics.model, numerics.draws, numerics.n_window,
+                                                 numerics.points, normalised=True, taper=numerics.taper)
+            depth = -to_kT(find_barrier(p, numerics.model).secondary_min, TEMPERATURE)
+            return jnp.where(ok, la, jnp.nan), log_secondary_minimum_capture(depth), depth
+
+        return jax.vmap(one)(1e-3 * a["zeta_colloid_mV"] * jnp.exp(v["zeta_spread"] * nodes))
+
+    return jax.vmap(column)(arr)
 
 
 def check_capacity(v, conditions, numerics: PhysicalNumerics):
@@ -288,31 +327,69 @@ def check_capacity(v, conditions, numerics: PhysicalNumerics):
                 "radius, a smaller coverage or a larger k_max")
 
 
-def physical_systems(v, c, n_cells, numerics: PhysicalNumerics):
-    """The physical model's systems (one per charge class) and weights for column
-    conditions ``c`` at shared parameter values ``v`` (module docstring). States:
-    ``PHYSICAL_STATES``; all systems have the same four states (favourable columns:
-    direct attachment at every collision), so that they batch together."""
-    disp = 1.0 / v["peclet"]
-    kc = collision_rate(c, v["transport_" + c["medium"]])
+def physical_systems_batch(v, conditions, numerics: PhysicalNumerics):
+    """The physical model's systems of several columns, stacked along a leading axis for
+    one vmapped solve (module docstring): one system per charge class for an unfavourable
+    column, one for a favourable column (direct attachment at every collision). States:
+    ``PHYSICAL_STATES``; every system has the same four, so that all batch together.
+
+    Args:
+        v: shared parameter values by name (``PHYSICAL_PARAMETERS``; may be traced).
+        conditions: the columns' :class:`ColumnConditions`.
+        numerics: the model's :class:`PhysicalNumerics`.
+
+    Returns:
+        (systems, weights): a :class:`ColumnSystem` whose fields have a leading axis of
+        n_systems (rates in 1/PV), and a NumPy array (n_columns, n_systems) of the charge
+        class weights that make each column's curves from the systems' (its rows sum to 1).
+    """
+    n_cls = len(numerics.weights)
+    unf = [i for i, c in enumerate(conditions) if not c["favourable"]]
+    fav = [i for i, c in enumerate(conditions) if c["favourable"]]
+
+    def kc_of(idx):   # k_c in 1/PV: collision_rate times the medium's transport factor
+        base = jnp.asarray([collision_rate(conditions[i]) for i in idx], float)
+        factor = jnp.stack([jnp.asarray(v["transport_" + conditions[i]["medium"]], float) for i in idx])
+        return base * factor
+
+    blocks = []
+    if unf:
+        la, lsec, depth = class_rates_many(v, [conditions[i] for i in unf], numerics)
+        kc = kc_of(unf)[:, None]
+        t_pv = jnp.asarray([COLUMN_LENGTH / (conditions[i]["velocity_mday"] / 86400.0) for i in unf],
+                           float)[:, None]                          # seconds per pore volume
+        a_p = jnp.exp(la)
+        hold = jax.nn.sigmoid(depth - v["contact_threshold"])
+        a_m = a_p + (1.0 - a_p) * v["p_contact"] * hold
+        k_a = kc * a_p                                               # bulk -> attached
+        k_w = kc * (1.0 - a_p) * jnp.exp(lsec)                       # bulk -> near-surface
+        k_r = v["escape_prefactor"] * t_pv * jnp.exp(-jnp.maximum(depth, 0.0))   # well -> out
+        r = jnp.zeros(la.shape + (4, 4), la.dtype)
+        r = r.at[..., 3, 0].set(k_a).at[..., 1, 0].set(k_w).at[..., 0, 1].set(k_r)
+        r = r.at[..., 3, 1].set(kc * a_m).at[..., 2, 1].set(jnp.broadcast_to(kc * v["p_crawl"], la.shape))
+        r = r.at[..., 1, 2].set(k_r).at[..., 3, 2].set(v["surface_velocity"] * kc * a_m)
+        blocks.append(r.reshape((-1, 4, 4)))
+    if fav:
+        kc = kc_of(fav)
+        blocks.append(jnp.zeros((len(fav), 4, 4), kc.dtype).at[:, 3, 0].set(kc))
+    rates = jnp.concatenate(blocks) if len(blocks) > 1 else blocks[0]
+    n_sys = rates.shape[0]
+    weights = np.zeros((len(conditions), n_sys))
+    for k, i in enumerate(unf):
+        weights[i, k * n_cls:(k + 1) * n_cls] = numerics.weights
+    for k, i in enumerate(fav):
+        weights[i, len(unf) * n_cls + k] = 1.0
     one, z = jnp.ones(()), jnp.zeros(())
-    vel = jnp.stack([one, one, v["surface_velocity"], z])
-    if c["favourable"]:
-        rates = jnp.zeros((4, 4)).at[3, 0].set(kc)
-        return [ColumnSystem(vel, disp, rates, None)], [1.0]
-    la, lsec, depth = class_rates(v, c, numerics)
-    t_pv = COLUMN_LENGTH / (c["velocity_mday"] / 86400.0)   # seconds per pore volume
-    a_p = jnp.exp(la)
-    hold = jax.nn.sigmoid(depth - v["contact_threshold"])
-    a_m = a_p + (1.0 - a_p) * v["p_contact"] * hold
-    k_a = kc * a_p                                           # bulk -> attached
-    k_w = kc * (1.0 - a_p) * jnp.exp(lsec)                   # bulk -> near-surface
-    k_r = v["escape_prefactor"] * t_pv * jnp.exp(-jnp.maximum(depth, 0.0))   # well -> out
-    systems = []
-    for j in range(len(numerics.weights)):
-        rates = jnp.zeros((4, 4))
-        rates = rates.at[3, 0].set(k_a[j]).at[1, 0].set(k_w[j]).at[0, 1].set(k_r[j])
-        rates = rates.at[3, 1].set(kc * a_m[j]).at[2, 1].set(kc * v["p_crawl"])
-        rates = rates.at[1, 2].set(k_r[j]).at[3, 2].set(v["surface_velocity"] * kc * a_m[j])
-        systems.append(ColumnSystem(vel, disp, rates, None))
-    return systems, list(numerics.weights)
+    vel = jnp.broadcast_to(jnp.stack([one, one, jnp.asarray(v["surface_velocity"], float), z]), (n_sys, 4))
+    disp = jnp.broadcast_to(1.0 / jnp.asarray(v["peclet"], float), (n_sys,))
+    return ColumnSystem(vel, disp, rates, None), weights
+
+
+def physical_systems(v, c, n_cells, numerics: PhysicalNumerics):
+    """The physical model's systems (one per charge class; one for a favourable column)
+    and weights for column conditions ``c`` at shared parameter values ``v``: one
+    column of :func:`physical_systems_batch`, as a list of :class:`ColumnSystem`."""
+    batch, weights = physical_systems_batch(v, [c], numerics)
+    systems = [ColumnSystem(batch.velocity[j], batch.dispersion[j], batch.rates[j], None)
+               for j in range(batch.rates.shape[0])]
+    return systems, [float(w) for w in weights[0]]
