@@ -262,3 +262,26 @@ def test_profile_interval_ends_where_the_model_cannot_be_evaluated():
     lo, hi, lo_b, hi_b = profile_interval(grid, chi2, x0, 0.0, 4.0, 1e-9, 1e-6)
     assert lo == pytest.approx(grid[2]) and lo_b
     assert not hi_b and x0 < hi < 1e-7
+
+
+def test_curve_fit_runs_in_the_precision_its_config_declares(tmp_path, capsys):
+    """``[numerics] precision = "float32"`` computes the fit in single precision (the
+    stored curves are float32, the summary says so) without touching the caller's
+    double-precision setting; any other value is refused, naming the allowed ones,
+    before anything compiles."""
+    import jax
+    import numpy as np
+
+    cfg = _write_config(tmp_path, "favorable")
+    cfg.write_text(cfg.read_text().replace("[numerics]\n", '[numerics]\nprecision = "float32"\n'))
+    out = tmp_path / "R.h5"
+    assert main(["fit", str(cfg), "--out", str(out), "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["precision"] == "float32"
+    curves = read_h5(out)["curves"]
+    assert all(np.asarray(c["btec_model"]).dtype == np.float32 for c in curves.values())
+    assert jax.config.jax_enable_x64          # the command's own double precision is restored
+    cfg.write_text(cfg.read_text().replace('precision = "float32"', 'precision = "float16"'))
+    assert main(["fit", str(cfg), "--out", str(tmp_path / "S.h5")]) == 2
+    err = capsys.readouterr().err
+    assert "precision must be one of float64, float32" in err and "float16" in err and "Traceback" not in err
+    assert not (tmp_path / "S.h5").exists()

@@ -145,9 +145,11 @@ def run_calibration_bench(repeat=3, demo_fit=True, config=None, curve_config=Non
         path = str(files("foulingjax") / "data" / "li_columns_demo.toml")
         demo = tomllib.loads(open(path).read()).get("demo", {})
         t0 = time.perf_counter()
-        tree = run_curve_fit(path, profile=demo.get("profile", ()), profile_points=int(demo.get("profile_points", 5)))
+        tree = run_curve_fit(path, profile=demo.get("profile", ()), profile_points=int(demo.get("profile_points", 5)),
+                             profile_maxiter=int(demo.get("profile_maxiter", 4)))
         out["demo_fit_wall_time_s"] = time.perf_counter() - t0
         out["demo_fit_converged"] = bool(tree["converged"])
         out["demo_fit_reduced_chi2"] = float(tree["reduced_chi2"])
         out["demo_fit_n_evaluations"] = int(tree["n_evaluations"])
+        out["demo_fit_precision"] = str(tree["precision"])
     return out

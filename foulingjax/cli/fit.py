@@ -200,6 +200,7 @@ def _fit_curves(a, config=None):
                          f"({config}) restarts (it writes no checkpoint)")
     demo = tomllib.loads(Path(config).read_text()).get("demo", {}) if a.demo else {}
     names, points = list(demo.get("profile", [])), int(demo.get("profile_points", 5))
+    profile_maxiter = int(demo.get("profile_maxiter", 4))
     if a.profile.strip():
         try:
             free = curve_fit_free(config)
@@ -214,7 +215,8 @@ def _fit_curves(a, config=None):
         print(demo["note"].strip(), flush=True)
     try:
         tree = run_curve_fit(config, maxiter=a.maxiter if a.maxiter != 200 else None, profile=names,
-                             profile_points=points, progress=None if a.json else _progress_profile)
+                             profile_points=points, progress=None if a.json else _progress_profile,
+                             profile_maxiter=profile_maxiter)
     except (ValueError, KeyError) as e:
         raise UsageError(f"{config}: {e}") from None
     write_h5(out, tree)
@@ -239,7 +241,8 @@ def _fit_curves(a, config=None):
                 hi = f"{pl['upper']:.4g}" + (" (bound)" if pl["upper_at_bound"] else "")
                 print(f"  {'':18s} profile likelihood [{lo}, {hi}]")
         print(f"  {summary['n_evaluations']} evaluations, fit {summary['wall_time_s']:.1f} s, "
-              f"{summary['total_wall_time_s']:.0f} s in all (compilation and profiles included); "
+              f"{summary['total_wall_time_s']:.0f} s in all (compilation and profiles included, "
+              f"{summary['precision']}); "
               f"results in {out}, plot {png}")
     return 0
 

@@ -7,6 +7,7 @@ import math
 import tomllib
 from pathlib import Path
 
+import jax
 import jax.numpy as jnp
 import numpy as np
 
@@ -43,6 +44,23 @@ def _numerics(cfg):
     return PhysicalNumerics(taper=float(taper), **vals)
 
 
+PRECISIONS = ("float64", "float32")
+
+
+def curve_precision(cfg):
+    """The floating-point precision a curve-fit config declares (``[numerics] precision``,
+    ``"float64"`` by default; ``"float32"`` halves the cost of an evaluation, for runs
+    whose Monte Carlo scatter, a few in chi2, dwarfs single-precision round-off).
+
+    Raises:
+        ValueError: naming the allowed values and the value given.
+    """
+    v = cfg.get("numerics", {}).get("precision", "float64")
+    if v not in PRECISIONS:
+        raise ValueError(f"[numerics] precision must be one of {', '.join(PRECISIONS)}; got {v!r}")
+    return v
+
+
 def load_curve_fit(config_path, text=None):
     """(objective, numerics, fixed, start, maxiter, cfg) from a config (validated)."""
     text = Path(config_path).read_text() if text is None else text
@@ -61,6 +79,7 @@ def load_curve_fit(config_path, text=None):
     for k, v in sig.items():
         if not (math.isfinite(v) and v > 0):
             raise ValueError(f"[objective] {k} must be > 0 (log10), got {v!r}")
+    curve_precision(cfg)
     n_cells = int(cfg.get("numerics", {}).get("n_cells", 100))
     obj = CurveObjective(cols, sigma_btec=sig["sigma_btec"], sigma_rp=sig["sigma_rp"],
                          sigma_c0=sig["sigma_c0_log10"], n_cells=n_cells)
@@ -84,26 +103,41 @@ def curve_fit_free(config_path, text=None):
     return [k for k in PHYSICAL_PARAMETERS if k not in held]
 
 
-def run_curve_fit(config_path, maxiter=None, text=None, profile=(), profile_points=5, progress=None):
-    """Run the fit a config declares; returns the result tree for :func:`foulingjax.io.write_h5`.
+def run_curve_fit(config_path, maxiter=None, text=None, profile=(), profile_points=5, progress=None,
+                  profile_maxiter=4):
+    """Run the fit a config declares, in the precision it declares (:func:`curve_precision`);
+    returns the result tree for :func:`foulingjax.io.write_h5`.
 
     Args:
         config_path: the TOML config (``kind = "column_curves"``).
         maxiter: Levenberg-Marquardt iterations (None: the config's).
         text: the config's text (None: read from ``config_path``).
         profile: names of free parameters to profile: ``profile_points`` log-spaced
-            values over the parameter's range, each a 4-iteration warm-started refit of
-            the others (:func:`foulingjax.column.fit.profile_physical`); the 2-sigma
+            values over the parameter's range, each a ``profile_maxiter``-iteration
+            warm-started refit of the others (:func:`foulingjax.column.fit.profile_physical`;
+            fewer iterations give a higher chi2 at a point, hence a wider interval); the 2-sigma
             interval is where chi2 rises by 4 times max(1, reduced chi2) above its
             minimum (:func:`foulingjax.column.fit.profile_interval`), stored in the
             tree's ``profile_intervals``.
         profile_points: points per profile (at least 3).
         progress: optional callback progress(name, value, chi2) after each profile point.
+        profile_maxiter: Levenberg-Marquardt iterations per profile point (1 to 50).
 
     Raises:
-        ValueError: a profiled name that is not a free parameter, or fewer than 3 points.
+        ValueError: a profiled name that is not a free parameter, fewer than 3 points,
+            or a precision other than float64 and float32.
     """
     text = Path(config_path).read_text() if text is None else text
+    if not (isinstance(profile_maxiter, int) and 1 <= profile_maxiter <= 50):
+        raise ValueError(f"profile_maxiter must be an integer in [1, 50]; got {profile_maxiter!r}")
+    precision = curve_precision(tomllib.loads(text))
+    with jax.enable_x64(precision == "float64"):
+        tree = _run_curve_fit(config_path, maxiter, text, profile, profile_points, progress, profile_maxiter)
+    tree["precision"] = precision
+    return tree
+
+
+def _run_curve_fit(config_path, maxiter, text, profile, profile_points, progress, profile_maxiter):
     free = curve_fit_free(config_path, text)
     for name in profile:
         if name not in free:
@@ -121,7 +155,8 @@ def run_curve_fit(config_path, maxiter=None, text=None, profile=(), profile_poin
         for name in profile:
             lo, hi = PHYSICAL_PARAMETERS[name][1:3]
             grid = np.geomspace(lo * 1.05, hi / 1.05, profile_points)
-            pr = profile_physical(obj, name, grid, res, numerics=num, maxiter=4, fixed=fixed, progress=progress)
+            pr = profile_physical(obj, name, grid, res, numerics=num, maxiter=profile_maxiter, fixed=fixed,
+                                  progress=progress)
             tree["profile_intervals"][name] = {"values": np.asarray(pr["values"]), "chi2": np.asarray(pr["chi2"]),
                                                "fits": pr["fits"], "level": level}
         # a profile point below the fit: Levenberg-Marquardt stopped in another valley;
@@ -195,7 +230,8 @@ def curve_fit_summary(tree, result_file):
                            | {"at_bound": bool(v.get("at_bound", False))} for k, v in tree["parameters"].items()},
             "reduced_chi2": tree["reduced_chi2"], "converged": bool(tree["converged"]),
             "n_evaluations": int(tree["n_evaluations"]), "wall_time_s": float(tree["wall_time_s"]),
-            "result_file": result_file, "metrics": tree["metrics"]} | (
+            "result_file": result_file, "metrics": tree["metrics"],
+            "precision": str(tree.get("precision", "float64"))} | (
         {"profile_intervals": {k: {kk: v[kk] for kk in ("lower", "upper", "lower_at_bound", "upper_at_bound")}
                                for k, v in tree["profile_intervals"].items()}}
         if "profile_intervals" in tree else {})
