@@ -37,7 +37,7 @@ from .models import (PHYSICAL_PARAMETERS, PHYSICAL_RETAINED, STRUCTURES, Physica
                      conditions_of, physical_systems, structure_systems)
 from .solver import make_grid, segment_integrals, solve_split
 
-__all__ = ["CurveObjective", "levenberg_marquardt", "fit_physical", "fit_structure", "column_metrics",
+__all__ = ["CurveObjective", "batched_physical_curves", "levenberg_marquardt", "fit_physical", "fit_structure", "column_metrics",
            "predict_curves", "profile_physical", "floored"]
 
 LOG10_FLOOR = 1e-12
@@ -105,6 +105,29 @@ def _curve_arrays(cols):
                                                                    c.favourable)["porosity"]
                                 * COLUMN_AREA * COLUMN_LENGTH) for c in cols],
     )
+
+
+def batched_physical_curves(v, conditions, grid, numerics, times=None):
+    """The physical model for several columns on one grid: every column's systems (and
+    every unfavourable column's attachment step, :func:`~foulingjax.column.models.physical_systems_batch`)
+    solved in one vmapped call, so that one compiled copy serves any number of columns.
+
+    Args:
+        v: shared parameter values by name.
+        conditions: the columns' conditions.
+        grid: the column grid (:func:`~foulingjax.column.solver.make_grid`).
+        numerics: the model's :class:`~foulingjax.column.models.PhysicalNumerics`.
+        times: optional pore volumes at which to give the effluent (None: the step midpoints).
+
+    Returns:
+        (times in PV, C/C0 of shape (n_columns, n_times), retained colloids per segment
+        of ``SEGMENT_EDGES`` per unit of the inlet concentration, (n_columns, n_segments)).
+    """
+    batch, w = physical_systems_batch(v, conditions, numerics)
+    sols = jax.vmap(lambda s: solve_split(s, grid, times=times, check=False))(batch)
+    w = jnp.asarray(w, sols.effluent.dtype)
+    retained = w @ jnp.sum(sols.final[:, np.asarray(PHYSICAL_RETAINED)], axis=1)
+    return sols.times[0], w @ sols.effluent, segment_integrals(retained, SEGMENT_EDGES)
 
 
 def model_curves(systems, weights, grid, pv, log10_scale, retained=None):
@@ -191,18 +214,11 @@ class CurveObjective:
     def all_curves_physical(self, v, numerics):
         """(log10 BTEC at the data's PV, log10 RP) of every column, all systems solved
         in one vmapped call (one compilation for any number of columns)."""
-        # every column's systems (and every unfavourable column's attachment step) in
-        # one vmapped computation: one compiled copy for any number of columns
-        batch, w = physical_systems_batch(v, self.conds, numerics)
-        sols = jax.vmap(lambda s: solve_split(s, self.grid, check=False))(batch)
-        w = jnp.asarray(w, sols.effluent.dtype)
-        effluent = w @ sols.effluent
-        retained = w @ jnp.sum(sols.final[:, np.asarray(PHYSICAL_RETAINED)], axis=1)
+        times, effluent, segments = batched_physical_curves(v, self.conds, self.grid, numerics)
         out = []
         for i in range(len(self.conds)):
-            eff, ret = effluent[i], retained[i]
-            b = jnp.interp(self.arr["pv"][i], sols.times[0], eff)
-            seg = segment_integrals(ret, SEGMENT_EDGES)
+            b = jnp.interp(self.arr["pv"][i], times, effluent[i])
+            seg = segments[i]
             out.append((jnp.log10(jnp.maximum(b, LOG10_FLOOR)),
                         jnp.log10(jnp.maximum(seg, LOG10_FLOOR)) + self.arr["log10_scale"][i]))
         return out
@@ -550,14 +566,7 @@ def predict_curves(values, conditions, n_cells=100, numerics=None, n_points=201,
         grid = make_grid(n_cells, inj, total_pv)
         conds = [rows[k][1] for k in idx]
 
-        def group(v, conds=conds, grid=grid):
-            batch, w = physical_systems_batch(v, conds, numerics)
-            sols = jax.vmap(lambda s: solve_split(s, grid, times=pv, check=False))(batch)
-            w = jnp.asarray(w, sols.effluent.dtype)
-            return w @ sols.effluent, segment_integrals(
-                w @ jnp.sum(sols.final[:, np.asarray(PHYSICAL_RETAINED)], axis=1), SEGMENT_EDGES)
-
-        eff, seg = jax.jit(group)(v)
+        _, eff, seg = jax.jit(lambda v: batched_physical_curves(v, conds, grid, numerics, times=pv))(v)
         for j, k in enumerate(idx):
             curves[k] = (jnp.log10(jnp.maximum(eff[j], LOG10_FLOOR)),
                          jnp.log10(jnp.maximum(seg[j], LOG10_FLOOR)) + rows[k][3])

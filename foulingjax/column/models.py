@@ -241,7 +241,9 @@ class PhysicalNumerics:
 
 
 def _dlvo_params(c, zeta_colloid):
-    return DLVOParams(radius=0.5e-6 * c["colloid_um"], hamaker=HAMAKER[c["medium"]], zeta_particle=zeta_colloid,
+    # c: a column's conditions, or the arrays of several (_condition_arrays, with hamaker)
+    hamaker = c["hamaker"] if "hamaker" in c else HAMAKER[c["medium"]]
+    return DLVOParams(radius=0.5e-6 * c["colloid_um"], hamaker=hamaker, zeta_particle=zeta_colloid,
                       zeta_surface=1e-3 * c["zeta_collector_mV"], ionic_strength=c["IS_mM"], temperature=TEMPERATURE)
 
 
@@ -294,13 +296,10 @@ def class_rates_many(v, conditions, numerics: PhysicalNumerics):
     nodes = jnp.asarray(numerics.nodes)
 
     def column(a):
-        p0 = DLVOParams(radius=0.5e-6 * a["colloid_um"], hamaker=a["hamaker"],
-                        zeta_particle=1e-3 * a["zeta_colloid_mV"], zeta_surface=1e-3 * a["zeta_collector_mV"],
-                        ionic_strength=a["IS_mM"], temperature=TEMPERATURE)
-        ok = mean_asperity_count(p0, rough) <= numerics.capacity
+        ok = mean_count(v, a) <= numerics.capacity
 
         def one(zp):
-            p = p0._replace(zeta_particle=zp)
+            p = _dlvo_params(a, zp)
             la = log_attachment_efficiency_rough(p, rough, numerics.model, numerics.draws, numerics.n_window,
                                                  numerics.points, normalised=True, taper=numerics.taper)
             depth = -to_kT(find_barrier(p, numerics.model).secondary_min, TEMPERATURE)
