@@ -43,9 +43,10 @@ def main(argv=None):
                     help="comma list of shared parameters to profile ('' for none)")
     ap.add_argument("--profile-points", type=int, default=5)
     ap.add_argument("--start", default=None, help="JSON object of start values")
-    ap.add_argument("--fixed", default='{"surface_velocity": 0.05, "p_contact": 1.0}',
-                    help="JSON object of parameters held fixed (default: the crawl velocity, 0.05 v, and "
-                         "p_contact at its upper bound 1, where the free fit puts it)")
+    ap.add_argument("--fixed", default='{"surface_velocity": 0.05, "p_contact": 1.0, "escape_prefactor": 1e-8}',
+                    help="JSON object of parameters held fixed (default: the crawl velocity, 0.05 v, "
+                         "p_contact at its upper bound 1, where the free fit puts it, and the escape from the "
+                         "secondary well off, 1e-8 /s, which these curves do not require)")
     ap.add_argument("--structures", default=",".join(STRUCTURES),
                     help="comma list of the conventional structures to fit per column")
     ap.add_argument("--reuse-physical", action="store_true",

@@ -13,7 +13,10 @@ which the reference is the 50:50 mixture of chi2_0 and chi2_1, 2.71). AIC = chi2
 and BIC = chi2_s + p ln n on the scaled chi2.
 
 Run:  python calibration/li_columns_terms.py [--maxiter 8] [--terms p_crawl,...]
-Writes calibration/results/li_columns_terms.json.
+      [--full results/li_columns_btec_rp.json] [--out results/li_columns_terms.json]
+Writes calibration/results/li_columns_terms.json. A term whose parameter the full fit
+holds (a term already dropped) cannot be tested against it: give ``--full`` the results
+of a fit with that parameter free.
 """
 
 import argparse
@@ -41,6 +44,7 @@ OFF = {
     "zeta_spread": ("charge heterogeneity between particles", 0.01),
     "escape_prefactor": ("release from the secondary minimum", 1e-8),
     "coverage": ("surface roughness (nearly smooth collector)", 1e-4),
+    "fast_fraction": ("a fast fraction of the colloids that attaches at every collision", 1e-6),
 }
 
 HERE = Path(__file__).parent
@@ -52,8 +56,16 @@ def main(argv=None):
     ap.add_argument("--terms", default=",".join(OFF))
     ap.add_argument("--n-cells", type=int, default=100)
     ap.add_argument("--out", default=str(HERE / "results" / "li_columns_terms.json"))
+    ap.add_argument("--full", default=str(HERE / "results" / "li_columns_btec_rp.json"),
+                    help="results JSON of the full fit the terms are tested against")
     a = ap.parse_args(argv)
-    full = json.loads((HERE / "results" / "li_columns_btec_rp.json").read_text())["physical"]
+    full = json.loads(Path(a.full).read_text())["physical"]
+    for name in [t for t in a.terms.split(",") if t]:
+        if name not in OFF:
+            ap.error(f"--terms: unknown term {name!r}; known: {', '.join(OFF)}")
+        if name not in full["free"]:
+            ap.error(f"--terms: {name} is held in the full fit of {a.full}; test it against a fit where it is free "
+                     "(--full)")
     obj = CurveObjective(load_curves(), n_cells=a.n_cells)
     num = PhysicalNumerics()
     # parameters held fixed in the full fit stay fixed in every constrained fit

@@ -200,6 +200,10 @@ def test_contact_threshold_switches_contact_attachment_with_the_well_depth():
     for ec in (-50.0, 80.0, 3.0):
         hold = 1 / (1 + np.exp(ec - depth))
         systems, _ = physical_systems(dict(base, contact_threshold=jnp.asarray(ec)), c, 20, num)
+        # the last system is the fast fraction: attachment at every collision, nothing else
+        fast = np.asarray(systems[-1].rates)
+        assert fast[3, 0] == pytest.approx(kc, rel=1e-12) and np.count_nonzero(fast) == 1
+        systems = systems[:-1]
         k_m = np.array([float(s.rates[3, 1]) for s in systems])
         np.testing.assert_allclose(k_m, kc * (a_p + (1 - a_p) * pc * hold), rtol=1e-12, atol=1e-300)
         if ec < 0:      # every contact holds: alpha_m = alpha_p + (1 - alpha_p) p_contact
@@ -233,7 +237,7 @@ def test_interior_peak_depth_follows_the_near_surface_build_up():
     x_star = math.log(k_m / k_w) / (k_m - k_w)
     assert 0.15 < x_star < 0.85                      # an interior peak for this case
     grid = make_grid(200, 3.0, 10.0)
-    (system,), _ = physical_systems(v, c, grid.n_cells, num)
+    (system, fast), _ = physical_systems(v, c, grid.n_cells, num)    # the charge class and the fast fraction
     sol = solve_split(system, grid)
     attached = np.asarray(sol.final[3])
     x = (np.arange(grid.n_cells) + 0.5) / grid.n_cells
@@ -378,3 +382,67 @@ def test_batched_columns_equal_each_column_solved_alone():
         np.testing.assert_allclose(np.asarray(batched[i][0]), np.asarray(b1), rtol=0, atol=1e-9)
         np.testing.assert_allclose(np.asarray(batched[i][1]), np.asarray(r1), rtol=0, atol=1e-9)
     assert float(np.ptp(np.asarray(batched[1][1]))) > 0.1     # a profile with a shape, not a constant
+
+
+def test_levenberg_marquardt_moves_past_a_parameter_it_cannot_feel():
+    """A parameter near a bound of its log-logit transform, which the residuals barely
+    feel (a Jacobian column of 2.6e-5 against a residual of 1, the zeta spread of the
+    column fits at its bound), gets a Gauss-Newton step of ~4e4. The trust region clips
+    each component on its own, so the others still take their full step: the fit reaches
+    the minimum z0 = 3, z1 = -1 (scaling the whole step to its largest component would
+    shrink theirs by 5e-5 and stall the fit at its start)."""
+    from foulingjax.column.fit import levenberg_marquardt
+
+    def res(z):
+        return jnp.array([z[0] - 3.0, 2.0 * (z[1] + 1.0), 0.5 * (z[0] + z[1] - 2.0), 1.0 + 2.6e-5 * z[2]])
+
+    z, *_ = levenberg_marquardt(res, jnp.array([0.0, 0.0, 0.0]), tol=1e-12, maxiter=20)
+    assert float(z[0]) == pytest.approx(3.0, abs=1e-4) and float(z[1]) == pytest.approx(-1.0, abs=1e-4)
+
+
+def test_fast_fraction_mixes_the_favourable_system_into_each_unfavourable_column():
+    """The fast fraction f is a population that attaches at every collision: the curves
+    of an unfavourable column are exactly (1 - f) times those of its charge classes plus
+    f times those of a favourable column under the same conditions (the equations are
+    linear in the concentration), so d(curve)/df is their difference, which AD must give;
+    the weights of every column sum to 1 for any f."""
+    from foulingjax.column.fit import batched_physical_curves
+    from foulingjax.column.models import physical_systems_batch
+
+    num = PhysicalNumerics(**SMALL)
+    grid = make_grid(40, 3.0, 10.0)
+    unf = conditions_of("glass", 1.1, 4.0, 6.0)
+    fav = conditions_of("glass", 1.1, 4.0, 6.0, favourable=True)
+    base = {k: jnp.asarray(x[0]) for k, x in PHYSICAL_PARAMETERS.items()}
+
+    def curves(f, c):
+        t, eff, seg = batched_physical_curves(dict(base, fast_fraction=f), [c], grid, num)
+        return jnp.concatenate([eff[0], seg[0]])
+
+    classes, fast = curves(jnp.asarray(0.0), unf), curves(jnp.asarray(0.0), fav)
+    for f in (0.0, 0.1, 0.3, 1.0):
+        np.testing.assert_allclose(np.asarray(curves(jnp.asarray(f), unf)), np.asarray((1 - f) * classes + f * fast),
+                                   rtol=1e-10, atol=1e-14)
+        _, w = physical_systems_batch(dict(base, fast_fraction=jnp.asarray(f)), [unf, fav], num)
+        np.testing.assert_allclose(np.asarray(w).sum(axis=1), 1.0, rtol=1e-12)
+    d = jax.jacfwd(lambda f: curves(f, unf))(jnp.asarray(0.05))
+    np.testing.assert_allclose(np.asarray(d), np.asarray(fast - classes), rtol=1e-8, atol=1e-14)
+    # the fast population deposits near the inlet: it steepens the retention profile
+    assert float(fast[-10] - fast[-1]) > float(classes[-10] - classes[-1])
+
+
+def test_levenberg_marquardt_is_not_converged_where_every_trial_is_nan():
+    """Residuals finite at the start but NaN at every other point: no damped step can be
+    judged, so the fit stops where it started and reports that it did not converge
+    (a stop for want of a lower chi2 among finite trials is convergence; this is not)."""
+    from foulingjax.column.fit import levenberg_marquardt
+
+    def res(z):
+        r = jnp.array([z[0] - 1.0, z[0] + 1.0])
+        return jnp.where(z[0] == 0.5, r, jnp.nan)
+
+    z, chi2, it, ne, conv, _ = levenberg_marquardt(res, jnp.array([0.5]), tol=1e-12)
+    assert float(z[0]) == 0.5 and chi2 == pytest.approx(2.5) and not conv
+    # a true minimum, where every damped trial is finite but higher, is converged
+    z, chi2, it, ne, conv, _ = levenberg_marquardt(lambda z: jnp.array([z[0] - 1.0, z[0] + 1.0]), jnp.array([0.0]))
+    assert conv and float(z[0]) == pytest.approx(0.0, abs=1e-9)

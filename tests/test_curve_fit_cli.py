@@ -222,11 +222,14 @@ def test_curve_fits_refuse_resume(tmp_path, capsys):
 
 
 @pytest.mark.slow
-def test_demo_fit_identifies_the_asperity_radius(tmp_path):
+def test_demo_fit_runs_as_a_new_user_runs_it(tmp_path):
     """The README's main job as a new user runs it: R_asp and S_cov fitted to the Li
-    column curves from the packaged data; the profile interval of R_asp is bounded on
-    both sides and narrower than a factor 10, and holds the full joint fit's value (an
-    independent fit with every parameter free); the BTEC and RP plots are written."""
+    column curves from the packaged data, from a start a factor 6 and 2 away from the
+    full joint fit; the fit converges, the profile intervals of both hold the demo's own
+    value and the full joint fit's (an independent fit with every parameter free, on a
+    finer grid in double precision); the BTEC and RP plots are written. (Whether the
+    intervals are bounded is what the curves say, not a property of the code: with the
+    fast fraction in the model they bound neither parameter, docs/validation.md.)"""
     import subprocess
     import sys
     from pathlib import Path
@@ -239,13 +242,14 @@ def test_demo_fit_identifies_the_asperity_radius(tmp_path):
               "profile_intervals", "plot"):
         assert k in o
     assert (tmp_path / "demo_fit.h5").is_file() and (tmp_path / "demo_fit.png").read_bytes()[:4] == b"\x89PNG"
-    pr = o["profile_intervals"]["asperity_radius"]
-    assert not pr["lower_at_bound"] and not pr["upper_at_bound"] and pr["upper"] / pr["lower"] < 10
+    assert o["converged"]
     root = Path(__file__).resolve().parents[1]
     full = json.loads((root / "calibration" / "results" / "li_columns_btec_rp.json").read_text())["physical"]
-    assert pr["lower"] <= full["values"]["asperity_radius"] <= pr["upper"]
-    assert pr["lower"] <= o["parameters"]["asperity_radius"]["value"] <= pr["upper"]
-    assert o["parameters"]["surface_velocity"]["fixed"]
+    for name in ("asperity_radius", "coverage"):
+        pr = o["profile_intervals"][name]
+        assert pr["lower"] <= full["values"][name] <= pr["upper"], name
+        assert pr["lower"] <= o["parameters"][name]["value"] <= pr["upper"], name
+    assert o["parameters"]["surface_velocity"]["fixed"] and o["parameters"]["fast_fraction"]["fixed"]
 
 
 def test_profile_interval_ends_where_the_model_cannot_be_evaluated():

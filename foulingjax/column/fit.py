@@ -267,7 +267,8 @@ def levenberg_marquardt(res_fn, z0, maxiter=40, tol=1e-5, lam0=1e-2, progress=No
     Converged when the undamped Gauss-Newton step predicts a further decrease of chi2
     below ``tol`` relative (1e-5 of a chi2 of a thousand is 0.01, far below the 1 that
     moves an interval), when three accepted steps in a row each gain less than ``tol``
-    relative, or when no damping finds a lower value. One step that gains little does
+    relative, or when no damping finds a lower value (but not converged when every
+    damped trial gave NaN: the fit stops there and says so). One step that gains little does
     not by itself stop the fit: in a long curved valley a damped step may creep and the
     next one stride. ``progress(iteration,
     chi2)`` is called after each accepted step.
@@ -282,10 +283,12 @@ def levenberg_marquardt(res_fn, z0, maxiter=40, tol=1e-5, lam0=1e-2, progress=No
     ``mask``: optional booleans, one per component of z; only the True components move
     (the others stay at ``z0``: a profile point held inside the same compilation).
 
-    ``max_step``: the largest change of any component of z in one step (a trust region:
-    where the residuals hardly feel a parameter, the Gauss-Newton step is huge and would
-    throw a bounded parameter onto its bound, where the transform is flat and the fit
-    creeps back for many iterations).
+    ``max_step``: the largest change of any component of z in one step (a box trust
+    region, each component clipped on its own: where the residuals hardly feel a
+    parameter, the Gauss-Newton step is huge and would throw a bounded parameter onto its
+    bound, where the transform is flat and the fit creeps back for many iterations; and
+    clipping the components one by one, rather than scaling the whole step, keeps such a
+    parameter from shrinking every other component's step to nothing).
 
     Raises:
         ValueError: if the residuals are not finite at ``z0`` (no step could be judged
@@ -330,20 +333,26 @@ def levenberg_marquardt(res_fn, z0, maxiter=40, tol=1e-5, lam0=1e-2, progress=No
         if predicted(Js, g) < max(tol * chi2, 1e-12):
             conv, it = True, it - 1
             break
-        improved = False
+        improved = finite = False
         for _ in range(12):
             step = -jnp.linalg.solve(A + lam * jnp.diag(jnp.diag(A) + 1e-12), g)
-            step = step * jnp.minimum(1.0, max_step / jnp.maximum(jnp.max(jnp.abs(step)), 1e-300))
+            # a box trust region, component by component: scaling the whole step down
+            # instead would let one parameter the residuals do not feel (at a bound, where
+            # the transform is flat: a step of 1e5 there) freeze every other component
+            step = jnp.clip(step, -max_step, max_step)
             zn = z.at[idx].add(step)
             rn, Jn = trial(zn)
             n_eval += 1
             cn = float(jnp.sum(rn**2))
+            finite = finite or bool(np.isfinite(cn))
             if np.isfinite(cn) and cn < chi2:
                 improved = True
                 break
             lam *= 10.0
         if not improved:
-            conv = True
+            # no damping lowers chi2: a minimum to the step's resolution, unless every
+            # trial was NaN (the model cannot be evaluated around z: not converged)
+            conv = finite
             break
         small = small + 1 if chi2 - cn < tol * chi2 else 0
         z, r, chi2 = zn, rn, cn

@@ -44,7 +44,8 @@ more than the correlation's spheres). For a colloid of charge class j:
   it stays in the slow fluid next to the grains and is carried with the pore water from
   grain to grain (velocity v, no dispersion of its own);
 - from the near-surface state it escapes back to the bulk at the Kramers rate
-  nu exp(-depth/kT); at each further grain (rate k_c) it attaches with probability
+  nu exp(-depth/kT) (the shipped fit of the Li columns holds nu off, at 1e-8 /s: those
+  curves do not require the release); at each further grain (rate k_c) it attaches with probability
   alpha_m = alpha_p + (1 - alpha_p) p_contact h(depth), in the primary minimum or held
   at a grain-to-grain contact; or, with probability ``p_crawl``, it is caught in the
   slow flow at the grain surface and enters the **crawl** state;
@@ -64,10 +65,19 @@ at k_c alpha_m. Where alpha_m (1 - alpha_p) exceeds alpha_p (shallow barriers ab
 low ionic strength) the profile rises from the inlet to a maximum a few collision
 lengths in; where alpha_p dominates it falls monotonically.
 
-Particle-to-particle charge heterogeneity, which persists along the column and makes
-profiles hyper-exponential: the colloid zeta potential is log-normal about its measured
-value with spread ``zeta_spread`` (Gauss-Hermite classes). Favourable columns (alpha = 1)
-constrain the transport factor and the dispersivity.
+Particle-to-particle heterogeneity, which persists along the column and makes
+profiles hyper-exponential, in two parts:
+
+- charge: the colloid zeta potential is log-normal about its measured value with spread
+  ``zeta_spread`` (Gauss-Hermite classes);
+- a fast fraction ``fast_fraction`` of the colloids attaches at every collision, as on a
+  favourable surface (the dual deposition mode of Tufenkji & Elimelech 2004, Langmuir 20,
+  10818: a sub-population whose interaction with the grains has no barrier). It deposits
+  within a few collision lengths of the inlet, which is what makes the unfavourable glass
+  profiles fall steeply there while the effluent plateau stays near C0; the charge
+  classes alone cannot (a log-normal zeta spread of 1 leaves its lowest class a barrier).
+
+Favourable columns (alpha = 1) constrain the transport factor and the dispersivity.
 """
 
 from __future__ import annotations
@@ -118,20 +128,22 @@ PHYSICAL_RETAINED = (3,)
 
 # shared parameters of the physical model: (start, lower, upper, unit, what). The starts
 # are near the joint optimum of the Li columns (calibration/li_columns_btec_rp.py), so
-# that a fit from the defaults does not begin in a distant basin; surface_velocity and
-# p_contact are held at 0.05 and 1 in the shipped fit (see the configuration).
+# that a fit from the defaults does not begin in a distant basin; surface_velocity,
+# p_contact and escape_prefactor are held at 0.05, 1 and 1e-8 /s (off) in the shipped fit
+# (see the configuration).
 PHYSICAL_PARAMETERS = {
-    "transport_glass": (0.755, 0.3, 3.0, "", "multiplies the Tufenkji-Elimelech eta0 in glass beads"),
+    "transport_glass": (0.744, 0.3, 3.0, "", "multiplies the Tufenkji-Elimelech eta0 in glass beads"),
     "transport_quartz": (1.67, 0.3, 5.0, "", "multiplies the Tufenkji-Elimelech eta0 in quartz sand (angular grains)"),
-    "peclet": (44.0, 30.0, 3000.0, "", "column Peclet number v L / D"),
-    "asperity_radius": (24e-9, 5e-9, 300e-9, "m", "asperity radius R_asp"),
-    "coverage": (0.042, 1e-4, 0.3, "", "asperity coverage S_cov"),
+    "peclet": (39.8, 30.0, 3000.0, "", "column Peclet number v L / D"),
+    "asperity_radius": (16.3e-9, 5e-9, 300e-9, "m", "asperity radius R_asp"),
+    "coverage": (0.022, 1e-4, 0.3, "", "asperity coverage S_cov"),
     "zeta_spread": (0.95, 0.01, 1.0, "", "log-normal spread of the colloid zeta potential"),
-    "escape_prefactor": (6.3e-5, 1e-8, 10.0, "1/s", "Kramers attempt rate nu of escape from the secondary well"),
+    "escape_prefactor": (4.1e-5, 1e-8, 10.0, "1/s", "Kramers attempt rate nu of escape from the secondary well"),
     "surface_velocity": (0.05, 1e-3, 0.5, "", "velocity of crawling (grain-surface) colloids over v"),
     "p_contact": (1.0, 1e-6, 1.0, "", "fraction of grain passages of a near-surface colloid that end at a contact able to hold it"),
-    "contact_threshold": (2.66, 0.01, 20.0, "kT", "secondary-well depth above which a grain contact holds the colloid"),
-    "p_crawl": (0.0068, 1e-6, 0.5, "", "fraction of grain passages of a near-surface colloid that end in the crawl state"),
+    "contact_threshold": (2.92, 0.01, 20.0, "kT", "secondary-well depth above which a grain contact holds the colloid"),
+    "p_crawl": (0.0067, 1e-6, 0.5, "", "fraction of grain passages of a near-surface colloid that end in the crawl state"),
+    "fast_fraction": (0.055, 1e-6, 0.3, "", "fraction of the colloids that attach at every collision (no barrier)"),
 }
 
 
@@ -328,8 +340,9 @@ def check_capacity(v, conditions, numerics: PhysicalNumerics):
 
 def physical_systems_batch(v, conditions, numerics: PhysicalNumerics):
     """The physical model's systems of several columns, stacked along a leading axis for
-    one vmapped solve (module docstring): one system per charge class for an unfavourable
-    column, one for a favourable column (direct attachment at every collision). States:
+    one vmapped solve (module docstring): one system per charge class and one for the fast
+    fraction for an unfavourable column, one for a favourable column (direct attachment at
+    every collision). States:
     ``PHYSICAL_STATES``; every system has the same four, so that all batch together.
 
     Args:
@@ -339,8 +352,11 @@ def physical_systems_batch(v, conditions, numerics: PhysicalNumerics):
 
     Returns:
         (systems, weights): a :class:`ColumnSystem` whose fields have a leading axis of
-        n_systems (rates in 1/PV), and a NumPy array (n_columns, n_systems) of the charge
-        class weights that make each column's curves from the systems' (its rows sum to 1).
+        n_systems (rates in 1/PV; an unfavourable column has its charge classes and then
+        its fast fraction), and an array (n_columns, n_systems) of the population weights
+        that make each column's curves from the systems' (its rows sum to 1; traced in
+        ``fast_fraction``, which is 0 where ``v`` does not hold it, as in results written
+        before the term existed).
     """
     n_cls = len(numerics.weights)
     unf = [i for i, c in enumerate(conditions) if not c["favourable"]]
@@ -352,6 +368,8 @@ def physical_systems_batch(v, conditions, numerics: PhysicalNumerics):
         return base * factor
 
     blocks = []
+    f_fast = jnp.asarray(v.get("fast_fraction", 0.0), float)
+    n_unf_sys = n_cls + 1                     # the charge classes and the fast fraction
     if unf:
         la, lsec, depth = class_rates_many(v, [conditions[i] for i in unf], numerics)
         kc = kc_of(unf)[:, None]
@@ -367,17 +385,21 @@ def physical_systems_batch(v, conditions, numerics: PhysicalNumerics):
         r = r.at[..., 3, 0].set(k_a).at[..., 1, 0].set(k_w).at[..., 0, 1].set(k_r)
         r = r.at[..., 3, 1].set(kc * a_m).at[..., 2, 1].set(jnp.broadcast_to(kc * v["p_crawl"], la.shape))
         r = r.at[..., 1, 2].set(k_r).at[..., 3, 2].set(v["surface_velocity"] * kc * a_m)
-        blocks.append(r.reshape((-1, 4, 4)))
+        # the fast fraction: attachment at every collision, as on a favourable surface
+        fast = jnp.zeros((len(unf), 1, 4, 4), r.dtype).at[:, 0, 3, 0].set(kc[:, 0])
+        blocks.append(jnp.concatenate([r, fast], axis=1).reshape((-1, 4, 4)))
     if fav:
         kc = kc_of(fav)
         blocks.append(jnp.zeros((len(fav), 4, 4), kc.dtype).at[:, 3, 0].set(kc))
     rates = jnp.concatenate(blocks) if len(blocks) > 1 else blocks[0]
     n_sys = rates.shape[0]
-    weights = np.zeros((len(conditions), n_sys))
+    w_cls, w_fast, w_fav = (np.zeros((len(conditions), n_sys)) for _ in range(3))
     for k, i in enumerate(unf):
-        weights[i, k * n_cls:(k + 1) * n_cls] = numerics.weights
+        w_cls[i, k * n_unf_sys:k * n_unf_sys + n_cls] = numerics.weights
+        w_fast[i, k * n_unf_sys + n_cls] = 1.0
     for k, i in enumerate(fav):
-        weights[i, len(unf) * n_cls + k] = 1.0
+        w_fav[i, len(unf) * n_unf_sys + k] = 1.0
+    weights = w_fav + (1.0 - f_fast) * w_cls + f_fast * w_fast
     one, z = jnp.ones(()), jnp.zeros(())
     vel = jnp.broadcast_to(jnp.stack([one, one, jnp.asarray(v["surface_velocity"], float), z]), (n_sys, 4))
     disp = jnp.broadcast_to(1.0 / jnp.asarray(v["peclet"], float), (n_sys,))
@@ -385,10 +407,10 @@ def physical_systems_batch(v, conditions, numerics: PhysicalNumerics):
 
 
 def physical_systems(v, c, n_cells, numerics: PhysicalNumerics):
-    """The physical model's systems (one per charge class; one for a favourable column)
-    and weights for column conditions ``c`` at shared parameter values ``v``: one
+    """The physical model's systems (one per charge class and one for the fast fraction;
+    one for a favourable column) and weights for column conditions ``c`` at shared parameter values ``v``: one
     column of :func:`physical_systems_batch`, as a list of :class:`ColumnSystem`."""
     batch, weights = physical_systems_batch(v, [c], numerics)
     systems = [ColumnSystem(batch.velocity[j], batch.dispersion[j], batch.rates[j], None)
                for j in range(batch.rates.shape[0])]
-    return systems, [float(w) for w in weights[0]]
+    return systems, list(weights[0])
