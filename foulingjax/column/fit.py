@@ -336,10 +336,7 @@ def levenberg_marquardt(res_fn, z0, maxiter=40, tol=1e-5, lam0=1e-2, progress=No
         improved = finite = False
         for _ in range(12):
             step = -jnp.linalg.solve(A + lam * jnp.diag(jnp.diag(A) + 1e-12), g)
-            # a box trust region, component by component: scaling the whole step down
-            # instead would let one parameter the residuals do not feel (at a bound, where
-            # the transform is flat: a step of 1e5 there) freeze every other component
-            step = jnp.clip(step, -max_step, max_step)
+            step = jnp.clip(step, -max_step, max_step)     # the box trust region (docstring)
             zn = z.at[idx].add(step)
             rn, Jn = trial(zn)
             n_eval += 1

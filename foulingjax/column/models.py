@@ -367,6 +367,9 @@ def physical_systems_batch(v, conditions, numerics: PhysicalNumerics):
         factor = jnp.stack([jnp.asarray(v["transport_" + conditions[i]["medium"]], float) for i in idx])
         return base * factor
 
+    def direct(kc):   # systems that attach at every collision (favourable; the fast fraction)
+        return jnp.zeros(kc.shape + (4, 4), kc.dtype).at[..., 3, 0].set(kc)
+
     blocks = []
     f_fast = jnp.asarray(v.get("fast_fraction", 0.0), float)
     n_unf_sys = n_cls + 1                     # the charge classes and the fast fraction
@@ -385,12 +388,10 @@ def physical_systems_batch(v, conditions, numerics: PhysicalNumerics):
         r = r.at[..., 3, 0].set(k_a).at[..., 1, 0].set(k_w).at[..., 0, 1].set(k_r)
         r = r.at[..., 3, 1].set(kc * a_m).at[..., 2, 1].set(jnp.broadcast_to(kc * v["p_crawl"], la.shape))
         r = r.at[..., 1, 2].set(k_r).at[..., 3, 2].set(v["surface_velocity"] * kc * a_m)
-        # the fast fraction: attachment at every collision, as on a favourable surface
-        fast = jnp.zeros((len(unf), 1, 4, 4), r.dtype).at[:, 0, 3, 0].set(kc[:, 0])
-        blocks.append(jnp.concatenate([r, fast], axis=1).reshape((-1, 4, 4)))
+        # the fast fraction attaches at every collision, as on a favourable surface
+        blocks.append(jnp.concatenate([r, direct(kc)], axis=1).reshape((-1, 4, 4)))
     if fav:
-        kc = kc_of(fav)
-        blocks.append(jnp.zeros((len(fav), 4, 4), kc.dtype).at[:, 3, 0].set(kc))
+        blocks.append(direct(kc_of(fav)))
     rates = jnp.concatenate(blocks) if len(blocks) > 1 else blocks[0]
     n_sys = rates.shape[0]
     w_cls, w_fast, w_fav = (np.zeros((len(conditions), n_sys)) for _ in range(3))
