@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import functools
 import inspect
+import math
 
 import jax
 import jax.numpy as jnp
@@ -133,9 +134,21 @@ def nan_unless(ok, tree):
     return jax.tree_util.tree_map(f, tree)
 
 
-def check_output(name, value, interval, unit="", *, hint=""):
+def check_output(name, value, interval, unit="", *, hint="", slack=1e-9):
     """Check a physical output (an efficiency, a probability, a concentration) before it
     is returned; concrete values only (traced values are returned unchanged).
+
+    Args:
+        name: the quantity, as the user reads it.
+        value: a number or an array.
+        interval: its physical range, e.g. ``"[0, 1]"``.
+        unit: its unit, shown in the message.
+        hint: what input takes the method outside its range, appended to the message.
+        slack: round-off accepted beyond a finite bound (absolute, times max(1, |bound|)):
+            an efficiency normalised by a sum of weights may come out 1 + 1e-16.
+
+    Returns:
+        ``value`` unchanged.
 
     Raises:
         ValueError: naming the quantity, its physical range and the value, plus ``hint``
@@ -143,8 +156,19 @@ def check_output(name, value, interval, unit="", *, hint=""):
     """
     if is_traced(value):
         return value
+    probe = value
+    if value is not None and slack > 0:
+        a = np.asarray(value)
+        if a.dtype.kind in "fiu":
+            iv = _interval(interval)
+            a = a.astype(float)
+            if math.isfinite(iv.lo):
+                a = np.where((a < iv.lo) & (a >= iv.lo - slack * max(1.0, abs(iv.lo))), iv.lo, a)
+            if math.isfinite(iv.hi):
+                a = np.where((a > iv.hi) & (a <= iv.hi + slack * max(1.0, abs(iv.hi))), iv.hi, a)
+            probe = a
     try:
-        require_one(name, value, interval, unit)
+        require_one(name, probe, interval, unit)
     except ValueError as e:
         raise ValueError(f"{e} ({hint})" if hint else str(e)) from None
     return value

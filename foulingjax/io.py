@@ -27,7 +27,7 @@ def _put(group, key, value):
     elif isinstance(value, (list, tuple)) and value and all(isinstance(x, dict) for x in value):
         group.attrs[key] = json.dumps(value)
     elif value is None:
-        group.attrs[key] = "None"
+        group.attrs[key] = h5py.Empty("f8")  # an HDF5 null attribute: read back as None
     else:
         group.create_dataset(key, data=np.asarray(value))
 
@@ -54,8 +54,7 @@ def _atomic_write(path, suffix, write):
 def write_h5(path, tree: dict):
     """Write a nested dict (arrays, numbers, strings, lists of strings/dicts) to HDF5, atomically.
 
-    Dicts become groups, strings and None (stored as the string "None") become
-    attributes, lists of strings become string datasets, lists of dicts become JSON
+    Dicts become groups, strings and None (an HDF5 null attribute) become attributes, lists of strings become string datasets, lists of dicts become JSON
     attributes, and everything else a dataset (``np.asarray`` of the value).
 
     Args:
@@ -77,7 +76,9 @@ def _get(obj):
     out = {}
     for k, v in obj.attrs.items():
         s = v.decode() if isinstance(v, bytes) else v
-        if isinstance(s, str) and s.startswith("[{"):
+        if isinstance(s, h5py.Empty):
+            s = None
+        elif isinstance(s, str) and s.startswith("[{"):
             s = json.loads(s)
         out[k] = s
     if isinstance(obj, h5py.Group):
@@ -96,8 +97,9 @@ def read_h5(path):
     """Read an HDF5 file written by :func:`write_h5` back into a nested dict.
 
     Attributes and datasets of a group become keys of one dict; JSON attributes (lists
-    of dicts) are decoded and string datasets become lists of str. None values come
-    back as the string "None".
+    of dicts) are decoded and string datasets become lists of str. None comes back as
+    None (files written before None was stored as a null attribute hold the string
+    "None" there, which comes back as that string).
 
     Args:
         path: the HDF5 file.

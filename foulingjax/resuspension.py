@@ -196,9 +196,9 @@ class RollingResult(NamedTuple):
     Attributes:
         fraction_remaining: fraction of the ensemble still attached at the last
             recording time ``times[-1]``.
-        times: recording times (records,), s: dt x steps-per-record x (1, 2, ...). The
-            step count is rounded down to a whole number of steps per record, so
-            ``times[-1]`` can fall short of the requested exposure time.
+        times: recording times (records,), s, evenly spaced, ``times[-1]`` equal to the
+            exposure time. The step used is the largest that is at most ``dt`` and
+            gives a whole number of steps per record.
         history: fraction remaining at the recording times (records,).
         attached: (N,) bool, the final state of each particle.
     """
@@ -227,9 +227,11 @@ def simulate_rolling(key, adhesion_moment, radius, lever_arm, particle_density, 
     if check:
         t_roll = float(jnp.min(rolling_time(m_adh, radius, a0, particle_density)))
         check_rolling_step(dt, T, t_roll)
-    records = max(1, min(records, n_steps))
-    per = n_steps // records
-    n_steps = per * records
+    records = max(1, min(int(records), n_steps))
+    # a whole number of steps per record, and the exposure time exactly: the step is
+    # shortened (never lengthened, so the stability check above still holds)
+    per = -(-n_steps // records)
+    dt = float(exposure_time) / (per * records)
     (p11, p12, p22), (l11, l21, l22) = fluctuation_transition(dt, T)
     m = particle_density * 4.0 / 3.0 * jnp.pi * radius**3
     inertia = 1.4 * m * radius**2

@@ -580,13 +580,14 @@ class SceneResult(dict):
         return json.dumps(_jsonable(dict(d)), indent=indent, allow_nan=False)
 
     def h5_tree(self):
-        """The result in the form :func:`foulingjax.io.write_h5` stores (None -> NaN)."""
+        """The result in the form :func:`foulingjax.io.write_h5` stores (a top-level None
+        as NaN; None inside a dict as an HDF5 null attribute, read back as None)."""
         out = {}
         for k, v in self.items():
             if v is None:
                 out[k] = float("nan")
             elif isinstance(v, dict):
-                out[k] = {kk: ("None" if vv is None else vv) for kk, vv in v.items()}
+                out[k] = dict(v)
             else:
                 out[k] = v
         return out

@@ -125,3 +125,12 @@ def test_a_killed_fit_keeps_the_previous_result_and_resumes_to_the_uninterrupted
     values = {k: v["value"] for k, v in json.loads(res.stdout)["parameters"].items()}
     for k, v in ref_values.items():
         assert values[k] == pytest.approx(v, rel=1e-6), k
+
+
+def test_none_and_the_string_none_come_back_as_written(tmp_path):
+    from foulingjax.io import read_h5, write_h5
+
+    write_h5(tmp_path / "r.h5", {"a": None, "b": "None", "g": {"c": None, "d": 1.5}})
+    r = read_h5(tmp_path / "r.h5")
+    assert r["a"] is None and r["b"] == "None"
+    assert r["g"]["c"] is None and float(r["g"]["d"]) == 1.5

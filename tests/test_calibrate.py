@@ -58,6 +58,10 @@ def test_transforms_round_trip_and_respect_bounds():
         Parameter("s", 1.5, transform="logit")
     with pytest.raises(ValueError, match="positive"):
         Parameter("a", -1.0, transform="log")
+    # v = z would let the optimiser leave the bounds: refused for a free parameter
+    with pytest.raises(ValueError, match="identity"):
+        Parameter("b", 0.5, 0.0, 1.0)
+    Parameter("b", 0.5, 0.0, 1.0, fixed=True)  # a held value is never moved
 
 
 def test_designs_cover_the_box():
@@ -179,6 +183,17 @@ def test_priors_enter_chi2():
     np.testing.assert_allclose(res.values["a"], 1.0, atol=1e-6)  # halfway between data and prior
     np.testing.assert_allclose(gauss_newton(lambda v: jnp.stack([v["a"] / 0.5]), ps, res.z).std["a"],
                                0.5 / np.sqrt(2), rtol=1e-8)
+
+
+def test_reduced_chi2_counts_data_not_priors_in_the_fit_and_the_covariance_alike():
+    # three data points on a and one prior: chi2 / (3 data - 1 free) in both places
+    ps = ParameterSet([Parameter("a", 0.0, prior=(2.0, 0.5))])
+    rfn = lambda v: jnp.stack([(v["a"] - x) / 0.5 for x in (0.0, 0.4, -0.2)])  # noqa: E731
+    res = fit(rfn, ps)
+    a = res.values["a"]
+    chi2 = sum(((a - x) / 0.5) ** 2 for x in (0.0, 0.4, -0.2)) + ((a - 2.0) / 0.5) ** 2
+    np.testing.assert_allclose(res.reduced_chi2, chi2 / 2, rtol=1e-8)
+    np.testing.assert_allclose(gauss_newton(rfn, ps, res.z).reduced_chi2, chi2 / 2, rtol=1e-8)
 
 
 # --------------------------------------------------------------------- sensitivity

@@ -595,3 +595,27 @@ def test_engine_loads_jax_md_partition_and_space_only_and_the_rest_on_access():
             "try:\n    jax_md.no_such_module\nexcept AttributeError:\n    print('ok')\n")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
     assert out.returncode == 0 and out.stdout.strip() == "ok", out.stderr
+
+
+def test_overdamped_step_keeps_contact_flags_and_refuses_friction():
+    # two unit spheres overlapping by 0.1 R: after one drag-limited step the pair slot is
+    # flagged as touching (coordination counts read it); a frictional law has no
+    # tangential spring to load in a step without rotation and is refused
+    box = (50.0, 50.0, 50.0)
+    _, shift = dem.make_space(jnp.asarray(box))
+    parts = dem.make_particles(jnp.array([1.0, 1.0]), 1.0)
+    drag = dem.Drag(viscosity=1.0, fluid_velocity=lambda x, ug: jnp.zeros_like(x))
+    idx = jnp.array([[1], [0]], jnp.int32)
+    pos = jnp.array([[20.0, 25.0, 25.0], [21.9, 25.0, 25.0]])
+    ff = dem.ForceField(contact=dem.ContactLaw("hooke", stiffness=10.0, restitution=1.0), drag=drag)
+    st = dem.init_state(pos, idx, 0, fluid=jnp.zeros((2, 3)))
+    _, step = dem.overdamped(ff, box, shift, parts, 1e-3, max_step=0.05)
+    st = step(st)
+    assert bool(st.touching[0, 0]) and bool(st.touching[1, 0])
+    # the spring pushes the pair apart: k delta / (6 pi mu R) dt each
+    gap = float(st.position[1, 0] - st.position[0, 0])
+    assert gap == pytest.approx(1.9 + 2 * 1e-3 * 10.0 * 0.1 / (6 * np.pi), rel=1e-4)
+    rough = dem.ForceField(contact=dem.ContactLaw("hooke", stiffness=10.0, restitution=1.0, friction=0.5),
+                           drag=drag)
+    with pytest.raises(ValueError, match="friction"):
+        dem.overdamped(rough, box, shift, parts, 1e-3)

@@ -54,9 +54,23 @@ def test_fast_euler_maruyama_stationary_variance():
     n = 50_000
     zero = lambda y: jnp.zeros_like(y)  # noqa: E731
     u0 = jnp.zeros((n, 1))
-    _, u = L.euler_maruyama_fast(jnp.zeros((n, 1)), u0, zero, r * tau, 60, p, seed=11)
+    _, u = L.euler_maruyama_fast(11, jnp.zeros((n, 1)), u0, zero, r * tau, 60, p)
     _, u2 = L.euler_maruyama_scan(jax.random.PRNGKey(0), jnp.zeros((n, 1)), u0, zero, r * tau, 60, p)
     expect = 1 / (1 - r / 2)
     se = math.sqrt(2 / n) * expect
     assert float(jnp.mean(u**2)) / kt_m == pytest.approx(expect, abs=4 * se)
     assert float(jnp.mean(u2**2)) / kt_m == pytest.approx(expect, abs=4 * se)
+
+
+def test_fast_euler_maruyama_takes_a_prng_key_first_like_the_other_schemes():
+    # a JAX key and the int stream seed it hashes to give the same path; two keys differ
+    p = L.LangevinParams(radius=0.5e-6, particle_density=1050.0)
+    tau = float(L.relaxation_time(p))
+    zero = lambda y: jnp.zeros_like(y)  # noqa: E731
+    x0, u0 = jnp.zeros((64, 3)), jnp.zeros((64, 3))
+    k = jax.random.PRNGKey(3)
+    a = L.euler_maruyama_fast(k, x0, u0, zero, 0.5 * tau, 5, p)[1]
+    b = L.euler_maruyama_fast(int(jax.random.bits(k, (), jnp.uint32)), x0, u0, zero, 0.5 * tau, 5, p)[1]
+    c = L.euler_maruyama_fast(jax.random.PRNGKey(4), x0, u0, zero, 0.5 * tau, 5, p)[1]
+    np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
+    assert float(jnp.max(jnp.abs(a - c))) > 0

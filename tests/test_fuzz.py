@@ -20,6 +20,18 @@ def test_fuzzer_detects_what_it_must():
     assert fuzz._never_valid({"numeric": True, "value": "nan", "range": None})
 
 
+def test_time_limit_waits_for_a_compilation_cache_write_to_end():
+    # an exception between JAX's cache opening an entry and writing it leaves an empty
+    # executable that every later process loads: the alarm must be deferred anywhere
+    # below such a write on the stack, and only there
+    import sys
+
+    ns = {}
+    exec(compile("import sys\ndef put(f):\n    return f()\n", "/x/jax/_src/lru_cache.py", "exec"), ns)
+    assert fuzz._must_not_interrupt(ns["put"](lambda: sys._getframe()))
+    assert not fuzz._must_not_interrupt(sys._getframe())
+
+
 @pytest.mark.filterwarnings("ignore::pytest.PytestUnraisableExceptionWarning")
 def test_small_fuzz_of_dlvo_and_predict():
     rep = fuzz.fuzz(["dlvo", "predict"], time_limit=3.0)

@@ -178,3 +178,13 @@ def test_run_resuspension_against_exposure_time(tmp_path, capsys):
         assert main(["run", "resuspension", "--exposure-times", bad, "--out", str(tmp_path / "x.h5")]) == 2
         assert "--exposure-times must be" in capsys.readouterr().err
     assert not (tmp_path / "x.h5").exists()
+
+
+def test_rolling_records_span_the_whole_exposure_time():
+    # 1 s at dt = 0.3 s in 3 records: 4 steps do not split into 3 records; the records
+    # must still end at the exposure time, evenly spaced
+    m = jnp.full(8, 1.4 * R * float(mean_drag(R, 0.5)) * 3.0)
+    r = simulate_rolling(jax.random.PRNGKey(0), m, R, 2e-8, RHO_P, 0.5, 1.0, 0.3, records=3, check=False)
+    t = np.asarray(r.times)
+    assert t.shape == (3,)
+    np.testing.assert_allclose(t, [1 / 3, 2 / 3, 1.0], rtol=1e-6)

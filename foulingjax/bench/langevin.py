@@ -106,7 +106,7 @@ def throughput(sizes, n_steps, repeat, seed, float32):
     kbr = float(np.sqrt(2 * kt_m / tau))
     h = 0.5 * tau
     zero = lambda y: jnp.zeros_like(y)  # noqa: E731
-    fast = jax.jit(lambda x, u: L.euler_maruyama_fast(x, u, zero, h, n_steps, p, seed))
+    fast = jax.jit(lambda x, u: L.euler_maruyama_fast(seed, x, u, zero, h, n_steps, p))
     tf = jax.jit(lambda x, u, k: L.euler_maruyama_scan(k, x, u, zero, h, n_steps, p))
     ex = jax.jit(lambda x, u, k: L.run_exact(k, x, u, zero, h, n_steps, p))
     numba_run = _numba_em()
@@ -170,7 +170,7 @@ def work_precision(n=50_000, seed=0, steps_list=(2, 4, 8, 16, 32, 64)):
         h = t_end / steps
         runs = {
             "exact": lambda: L.run_exact(jax.random.PRNGKey(seed), x0, u0, zero, h, steps, p),
-            "euler_maruyama_fast": lambda: L.euler_maruyama_fast(x0, u0, zero, h, steps, p, seed),
+            "euler_maruyama_fast": lambda: L.euler_maruyama_fast(seed, x0, u0, zero, h, steps, p),
         }
         for s in L.DIFFRAX_SOLVERS:
             f = jax.vmap(lambda x, u, k, s=s: L.solve_diffrax(k, x, u, zero, h, steps, p, s))

@@ -42,7 +42,8 @@ class Parameter:
         unit: the unit of the value, for reports (e.g. "m", "J").
 
     Raises:
-        ValueError: on an unknown transform, missing bounds for "bounded", lower >= upper,
+        ValueError: on an unknown transform, missing bounds for "bounded", bounds on a free
+            "identity" parameter (they would not be enforced), lower >= upper,
             a non-positive value or lower bound for "log", a free start value not strictly
             inside the bounds, or a malformed prior.
     """
@@ -69,6 +70,10 @@ class Parameter:
             else:
                 raise ValueError(f"parameter {self.name}: 'bounded' needs lower and upper")
         lo, hi = self.lower, self.upper
+        if self.transform == "identity" and not self.fixed and (lo is not None or hi is not None):
+            # v = z: nothing would keep the optimiser inside the bounds
+            raise ValueError(f"parameter {self.name}: bounds ({lo}, {hi}) need a transform that enforces them "
+                             f"('bounded', 'logit' or 'log'); transform 'identity' leaves the value unbounded")
         if lo is not None and hi is not None and not lo < hi:
             raise ValueError(f"parameter {self.name}: lower must be < upper; got [{lo}, {hi}]")
         if self.transform == "log" and ((lo is not None and lo <= 0) or self.value <= 0):

@@ -311,7 +311,7 @@ def resuspension_result_tree(problem, res, unc, config_path):
         "config_path": str(Path(config_path).resolve()), "config_text": problem.config_text,
         "model_level": "rough-surface adhesion (Henry's perspective) + moment balance + quasi-static "
                        "Rock'n'Roll rate (Reeks & Hall 2001)",
-        "scene": {k: ("None" if x is None else x) for k, x in dataclasses.asdict(problem.scene).items()},
+        "scene": dataclasses.asdict(problem.scene),
         "hamaker_J": problem.scene.hamaker_J,
         "parameters": params, "free_parameters": problem.pset.names,
         "z": np.asarray(res.z), "cov_z": np.asarray(unc.cov_z),

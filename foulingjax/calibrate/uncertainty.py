@@ -80,7 +80,10 @@ def gauss_newton(residual_fn, pset: ParameterSet, z_hat, scale_by_chi2=False, k=
     # compiled (data an argument): 5 s instead of 13 s eager for the Li glass fit on this CPU
     J, res = jax.jit(lambda z, d: (jax.jacfwd(rz)(z, d), rz(z, d)))(z_hat, data)
     n, p = J.shape
-    red = float(jnp.sum(res**2)) / max(n - p, 1)
+    # the definition of FitResult.reduced_chi2: chi2 (priors included) over the data
+    # residuals (priors not counted) less the free parameters, floored at 1
+    n_prior = int(np.size(pset.prior_residuals(pset.unpack(z_hat))))
+    red = float(jnp.sum(res**2)) / max(n - n_prior - p, 1)
     F = np.asarray(J.T @ J)
     ident = np.diag(F) >= 1e-12
     cov_z = np.zeros_like(F)

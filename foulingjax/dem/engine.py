@@ -717,7 +717,8 @@ def overdamped(field_: ForceField, box, shift_fn, particles: Particles, dt,
     """Drag-dominated (overdamped) step for colloids, the Brownian-dynamics limit of
     Henry's perspective (backup slide): dx = [u(x) + F / gamma] dt + sqrt(2 k_B T / gamma) dW, with
     gamma = 6 pi mu R (requires ``field_.drag``). Contacts are conservative here (no
-    inertia to damp). The displacement of one step is capped at ``max_step`` R (steep
+    inertia to damp) and frictionless: a contact law with friction is refused. The
+    pair and wall contact flags (``touching``, ``wall_touching``) are kept. The displacement of one step is capped at ``max_step`` R (steep
     short-range forces stay stable; the number of capped particle-steps is counted in
     ``state.n_capped`` and reported by the scenes). ``temperature`` in K for
     SI runs (0: no Brownian motion); ``key`` a PRNG key for the noise (folded with the
@@ -728,6 +729,12 @@ def overdamped(field_: ForceField, box, shift_fn, particles: Particles, dt,
     scene's) halves it where the cap binds and grows it back, with no recompilation."""
     if field_.drag is None:
         raise ValueError("overdamped: the force field needs a Drag (viscosity and fluid velocity)")
+    if cv.friction_on(field_.contact) or cv.friction_on(field_.wall_law):
+        # the step has no sphere velocities or rotation: a tangential spring would never
+        # load, and a frictional result would silently be a frictionless one
+        raise ValueError(f"overdamped: contact friction must be 0 (the overdamped step has no rotation or "
+                         f"tangential spring); got friction = {field_.contact.friction} (pairs), "
+                         f"{field_.wall_law.friction} (walls). Use velocity_verlet for frictional contacts")
     force_fn = make_force_fn(field_, box, particles)
     gam = field_.drag.coefficient(particles.radius)[:, None]
     radius = particles.radius
@@ -758,6 +765,7 @@ def overdamped(field_: ForceField, box, shift_fn, particles: Particles, dt,
         n_capped = st.n_capped + jnp.sum(capped[:, 0] & free[:, 0]).astype(jnp.int32)
         pos = jnp.where(free, shift_fn(st.position, dx), st.position)
         st = st._replace(position=pos, force=f, velocity=jnp.where(free, dx / h_dt, 0.0),
+                         torque=tq, history=h, touching=t,
                          wall_history=wh, wall_touching=wt, n_capped=n_capped,
                          step=st.step + 1)
         if stick_gap is not None:

@@ -159,6 +159,8 @@ def attachment_curve(params, model, asperity_radius, coverage, realizations=8, n
         out["barrier_smooth_kT"].append(eb)
         out["alpha_smooth"].append(math.exp(-eb))
         out["alpha"].append(math.exp(float(lalpha(p))) if rough is not None else math.exp(-eb))
+        for key in ("alpha", "alpha_smooth"):
+            check_output(f"attachment efficiency {key} at {float(p.ionic_strength):g} mM", out[key][-1], "[0, 1]")
         if progress:
             progress(k + 1, len(params))
     return out
@@ -204,6 +206,8 @@ def run_column(scene: ColumnScene, progress=None):
                                                       scene.collector_diameter)))
         rows["c_c0_plateau_smooth"].append(float(column_c_c0(a_s, eta0, scene.porosity, scene.length,
                                                              scene.collector_diameter)))
+        for key in ("c_c0_plateau", "c_c0_plateau_smooth"):
+            check_output(f"{key} at {float(p.ionic_strength):g} mM", rows[key][-1], "[0, 1]")
         rows["zeta_colloid_mV"].append(zc)
         rows["zeta_collector_mV"].append(zs)
     rows["eta_D"], rows["eta_I"], rows["eta_G"] = (float(eta["eta_D"]), float(eta["eta_I"]),
@@ -246,9 +250,8 @@ class ColumnResult(SceneResult):
                 | ({"curves": self["curves"]} if "curves" in self else {}))
 
     def h5_tree(self):
-        """The HDF5 tree (conditions with None written as "None")."""
-        cond = {k: ("None" if v is None else v) for k, v in self["conditions"].items()}
-        return {**{k: v for k, v in self.items() if k != "conditions"}, "conditions": cond}
+        """The HDF5 tree (None in the conditions as an HDF5 null attribute)."""
+        return {**{k: v for k, v in self.items() if k != "conditions"}, "conditions": dict(self["conditions"])}
 
     def summary(self, result_file=None, plot=None):
         """The text report of the command line, as a list of lines."""

@@ -157,7 +157,7 @@ def run_deposition(scene: DepositionScene, progress=None):
 class DepositionResult(SceneResult):
     """Result of :func:`run_deposition` (a dict; see there for the keys), with the
     command line's record, text report and figure (HDF5 as every
-    :class:`~foulingjax.simulation.SceneResult`: None in ``conditions`` written as "None")."""
+    :class:`~foulingjax.simulation.SceneResult`: None in ``conditions`` as an HDF5 null attribute)."""
 
     def contract(self, result_file=None, plot=None):
         """The JSON record of ``foulingjax run deposition --json``."""

@@ -25,6 +25,7 @@ from ..adhesion import (AdhesionParams, Asperities, adhesion_count_window, mean_
                         expected_adhesion, expected_adhesion_bimodal,
                         hamaker_from_surface_energy, make_adhesion_draws,
                         smooth_adhesion_force, smooth_lever_arm)
+from ..checks import check_output
 from ..constants import CONTACT_DISTANCE
 from ..contact_zone import COVERAGE_CAP
 from ..declare import param, validate
@@ -421,6 +422,8 @@ def run_resuspension(scene: ResuspensionScene, u, adhesion_samples=2000, exposur
                                              small_asperity_radius=None, small_coverage=None))
     frac_s, _ = smooth_ev(jnp.asarray(u), scene.particle_diameter, {})
     frac, frac_s = np.asarray(frac), np.asarray(frac_s)
+    check_output("fraction remaining", frac, "[0, 1]")
+    check_output("fraction remaining on the smooth surface", frac_s, "[0, 1]")
     pa = AdhesionParams(scene.particle_diameter / 2, scene.hamaker_J, scene.modulus, scene.z0)
     if scene.rough and scene.adhesion_model == "contact-zone":
         from ..contact_zone import ZoneRoughness, sample_zone
@@ -452,7 +455,7 @@ def run_resuspension(scene: ResuspensionScene, u, adhesion_samples=2000, exposur
     if frac[0] > 0.5 > frac[-1]:
         i = int(np.argmax(frac < 0.5))
         half = float(np.interp(0.5, [frac[i], frac[i - 1]], [u[i], u[i - 1]]))
-    scene_d = {k: ("None" if v is None else v) for k, v in dataclasses.asdict(scene).items()}
+    scene_d = dataclasses.asdict(scene)
     extra = {}
     if exposure_times is not None:
         extra = {"exposure_times_s": times, "fraction_remaining_vs_exposure": fraction_vs_exposure(scene, u, times)}

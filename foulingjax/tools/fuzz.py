@@ -55,6 +55,25 @@ class _TimeLimit(BaseException):
 
 #: Functions the alarm must not interrupt: an exception raised there is dropped.
 _CALLBACKS = {"_xla_gc_callback", "remove", "__del__", "_remove_dead_weakref"}
+#: Modules the alarm must not interrupt anywhere on the stack: JAX's persistent
+#: compilation cache writes an entry in place (open, then write), so an exception
+#: between the two leaves an empty or truncated executable that every later run of the
+#: same program in any process would load and fail on.
+_NO_INTERRUPT_FILES = ("lru_cache.py", "compilation_cache.py")
+
+
+def _must_not_interrupt(frame):
+    """Whether the alarm arrived inside a callback or a compilation-cache write."""
+    if frame is None:
+        return False
+    code = frame.f_code
+    if code.co_name in _CALLBACKS or "weakref" in code.co_filename:
+        return True
+    while frame is not None:
+        if frame.f_code.co_filename.endswith(_NO_INTERRUPT_FILES):
+            return True
+        frame = frame.f_back
+    return False
 
 
 def commands():
@@ -160,10 +179,10 @@ def run_case(case, time_limit=5.0):
     def alarm(signum, frame):
         if not armed[0]:  # the case has ended
             return
-        code = frame.f_code if frame is not None else None
-        if code is not None and (code.co_name in _CALLBACKS or "weakref" in code.co_filename):
+        if _must_not_interrupt(frame):
             # an exception raised inside a garbage-collection or weakref callback is
-            # reported and dropped by Python: try again just after it
+            # reported and dropped by Python, one inside a cache write corrupts the
+            # cache: try again just after it
             signal.setitimer(signal.ITIMER_REAL, 0.05)
             return
         armed[0] = False
@@ -190,7 +209,9 @@ def run_case(case, time_limit=5.0):
     lines = [ln for ln in err.getvalue().splitlines() if ln.strip()]
     r = dict(case, outcome=outcome, rc=rc, seconds=round(time.perf_counter() - t0, 3))
     if outcome == "traceback":
-        r["ok"], r["why"], r["stderr"] = False, "traceback", tb.splitlines()[-1:]
+        # the exception's own line: JAX appends a note on its frame filtering after it
+        lines_tb = [ln for ln in tb.splitlines() if ln.strip() and not ln.startswith((" ", "For simplicity"))]
+        r["ok"], r["why"], r["stderr"] = False, "traceback", lines_tb[-1:]
     elif outcome == "refused":
         r["stderr"] = lines[:3]
         r["ok"] = len(lines) == 1 and "Traceback" not in err.getvalue()

@@ -29,10 +29,11 @@ from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 from jax import lax
 
 from ..checks import nan_unless, require
-from ..constants import BOLTZMANN
+from ..constants import BOLTZMANN, ROOM_TEMPERATURE
 
 __all__ = ["LangevinParams", "relaxation_time", "diffusivity", "exact_step", "run_exact",
            "euler_maruyama_diffrax", "euler_maruyama_scan", "euler_maruyama_fast", "solve_diffrax",
@@ -65,7 +66,7 @@ class LangevinParams(NamedTuple):
     radius: float
     particle_density: float
     viscosity: float = 1.0e-3
-    temperature: float = 298.15
+    temperature: float = ROOM_TEMPERATURE
     acceleration: float = 0.0
 
     @property
@@ -201,7 +202,18 @@ def solve_diffrax(key, x0, u0, us_fn, dt, n_steps, p: LangevinParams, solver="eu
     return y[:d], y[d:]
 
 
-def euler_maruyama_fast(x0, u0, us_fn, dt, n_steps, p: LangevinParams, seed=0):
+def _stream_seed(key):
+    """The uint32 stream seed of the counter-based generator: an int as it is, a JAX PRNG
+    key (typed, or raw uint32 (2,)) hashed to one word by ``jax.random.bits``."""
+    if isinstance(key, (int, np.integer)):
+        return int(key) & 0xFFFFFFFF
+    k = jnp.asarray(key) if not hasattr(key, "dtype") else key
+    if jax.dtypes.issubdtype(k.dtype, jax.dtypes.prng_key) or (k.shape == (2,) and k.dtype == jnp.uint32):
+        return jax.random.bits(k, (), jnp.uint32)
+    return k.astype(jnp.uint32)
+
+
+def euler_maruyama_fast(key, x0, u0, us_fn, dt, n_steps, p: LangevinParams):
     """Euler-Maruyama in one ``lax.scan`` with the counter-based generator of
     :mod:`foulingjax.transport.fastrng` (splitmix64 + Box-Muller in the state's dtype)
     instead of threefry + erfinv: the random numbers, which dominate the step, cost a
@@ -209,8 +221,22 @@ def euler_maruyama_fast(x0, u0, us_fn, dt, n_steps, p: LangevinParams, seed=0):
     state's dtype (a float64 state then keeps float64 positions and velocities; the
     increments carry 24-bit normals, an error of ~1e-7 relative per draw, far below any
     statistical error of an ensemble). Same scheme and stability limit as
-    :func:`euler_maruyama_scan`. ``seed``: int."""
+    :func:`euler_maruyama_scan`.
+
+    Args:
+        key: a JAX PRNG key, or an int seed of the generator's stream.
+        x0, u0: positions (m) and velocities (m/s), arrays of one shape.
+        us_fn: fluid velocity seen, ``us_fn(x)`` (m/s).
+        dt: step (s), at most the stability limit of :func:`euler_maruyama_scan`.
+        n_steps: number of steps.
+        p: the particle and fluid (:class:`LangevinParams`).
+
+    Returns:
+        (x, u) after ``n_steps`` steps.
+    """
     from .fastrng import normals
+
+    seed = _stream_seed(key)
 
     tau = _check_em_step(dt, p)
     kbr = jnp.sqrt(2.0 * BOLTZMANN * p.temperature / (p.mass * tau))

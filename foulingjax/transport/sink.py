@@ -64,6 +64,7 @@ import jax.numpy as jnp
 import numpy as np
 from jax import lax
 
+from ..constants import BOLTZMANN, ROOM_TEMPERATURE
 from .flows import happel_cell
 
 __all__ = ["SinkResult", "shear_sink_bd", "leveque_mean_flux", "happel_sink_bd", "levich_happel_eta",
@@ -127,10 +128,9 @@ def _bridge_absorbed(g0, g1, d, dt, u):
     return (g1 <= 0.0) | (u < p)
 
 
-def energy_balance_kappa(barrier_kT, mass, temperature=298.15):
+def energy_balance_kappa(barrier_kT, mass, temperature=ROOM_TEMPERATURE):
     """Surface reaction rate (m/s) of the energy balance: exp(-E_b/kT) sqrt(kT / (2 pi m))
     (module docstring)."""
-    from ..constants import BOLTZMANN
     from ..deposition import attachment_probability
 
     return attachment_probability(jnp.asarray(barrier_kT)) * jnp.sqrt(BOLTZMANN * temperature / (2.0 * jnp.pi * mass))
@@ -191,7 +191,7 @@ def _robin_wall(y1, key, preact):
 
 
 def half_line_robin_bd(key, n, diffusivity, t, dt, kappa=None, barriers_kT=None, mass=None,
-                       temperature=298.15, extent=8.0):
+                       temperature=ROOM_TEMPERATURE, extent=8.0):
     """Uptake per unit area (c0 = 1) by time t of the Robin wall of :func:`shear_sink_bd`
     from a half-line, no flow: n particles uniform on 0 < y < extent sqrt(D t) (the
     concentration beyond is untouched to e^-16), the same wall rule. Returns (uptake,
@@ -225,7 +225,7 @@ def half_line_robin_bd(key, n, diffusivity, t, dt, kappa=None, barriers_kT=None,
 
 def shear_sink_bd(key, n, diffusivity, shear_rate, length, dt=None, height=None, max_steps=20000,
                   chunk=500, axial_diffusion=False, kappa=None, barriers_kT=None, mass=None,
-                  temperature=298.15):
+                  temperature=ROOM_TEMPERATURE):
     """Perfect-sink deposition on a wall (y = 0) in the linear shear u = G y, over
     0 < x < L. Particles enter at x = 0 flux-weighted (uniform concentration: density in
     y proportional to G y) on 0 < y < Y, with Y = ``height`` (default 2.5 delta,
@@ -295,11 +295,10 @@ def shear_sink_bd(key, n, diffusivity, shear_rate, length, dt=None, height=None,
     return SinkResult(cap, xc, int(alive.sum()), f, se, steps, f * scale, se * scale)
 
 
-def levich_happel_eta(particle_radius, collector_radius, porosity, approach_velocity, temperature=298.15,
+def levich_happel_eta(particle_radius, collector_radius, porosity, approach_velocity, temperature=ROOM_TEMPERATURE,
                       viscosity=8.9e-4):
     """Diffusion-limited single-collector efficiency in the Happel cell, boundary-layer
     asymptote (Pe -> infinity): eta_D = 4.04 A_s^{1/3} Pe^{-2/3}, Pe = U d_c / D."""
-    from ..constants import BOLTZMANN
     from ..deposition import happel_parameter
 
     D = BOLTZMANN * temperature / (6.0 * math.pi * viscosity * particle_radius)
@@ -308,7 +307,7 @@ def levich_happel_eta(particle_radius, collector_radius, porosity, approach_velo
 
 
 def happel_sink_bd(key, n, particle_radius, collector_radius, porosity, approach_velocity,
-                   temperature=298.15, viscosity=8.9e-4, particle_density=None, fluid_density=998.0,
+                   temperature=ROOM_TEMPERATURE, viscosity=8.9e-4, particle_density=None, fluid_density=998.0,
                    gravity=9.80665, interception=True, dt=None, window=None, window_scale=1.0, max_steps=200000,
                    chunk=1000, kappa=None, barriers_kT=None, mass=None, hydrodynamics=False, hamaker=None,
                    capture_gap=1e-9, adaptive_step=True):
@@ -341,7 +340,6 @@ def happel_sink_bd(key, n, particle_radius, collector_radius, porosity, approach
     without attraction a particle never reaches contact, the mobility vanishing there).
     This is the physics of the Tufenkji-Elimelech numerical solution; the step must
     resolve the retardation layer: sqrt(2 D0 dt) <= a_p / 4 (checked)."""
-    from ..constants import BOLTZMANN
     from .flows import happel_coefficients
 
     _check_positive(particle_radius=particle_radius, collector_radius=collector_radius,
