@@ -446,3 +446,41 @@ def test_levenberg_marquardt_is_not_converged_where_every_trial_is_nan():
     # a true minimum, where every damped trial is finite but higher, is converged
     z, chi2, it, ne, conv, _ = levenberg_marquardt(lambda z: jnp.array([z[0] - 1.0, z[0] + 1.0]), jnp.array([0.0]))
     assert conv and float(z[0]) == pytest.approx(0.0, abs=1e-9)
+
+
+def test_optional_terms_reduce_to_the_shipped_model_and_move_the_rates_they_name():
+    """Each optional term at its neutral value gives the shipped model's systems exactly
+    (contact_width 1 kT, same_grain 0); same_grain moves q = same_grain h(depth) of the
+    secondary-well captures straight to the attached state (bulk -> attached gains
+    k_c (1 - a_p) a_sec q, bulk -> near-surface loses it: their sum is unchanged, an
+    independent calculation from class_rates); a fast fraction of zeta ratio 1e-3 sees
+    no barrier and attaches at every collision, as the barrier-free fast fraction does."""
+    from foulingjax.column.models import OPTIONAL_PARAMETERS, class_rates, collision_rate, physical_systems_batch
+
+    assert set(OPTIONAL_PARAMETERS) == {"contact_width", "same_grain", "fast_zeta_ratio"}
+    num = PhysicalNumerics(**SMALL)
+    c = conditions_of("quartz", 1.1, 4.0, 20.0)
+    base = {k: jnp.asarray(x[0]) for k, x in PHYSICAL_PARAMETERS.items()}
+    ref = np.asarray(physical_systems_batch(base, [c], num)[0].rates)
+    for name, neutral in (("contact_width", 1.0), ("same_grain", 0.0)):
+        got = np.asarray(physical_systems_batch(dict(base, **{name: jnp.asarray(neutral)}), [c], num)[0].rates)
+        np.testing.assert_array_equal(got, ref)
+    la, lsec, depth = (np.asarray(x) for x in class_rates(base, c, num))
+    kc = collision_rate(c) * float(base["transport_quartz"])
+    h = 1.0 / (1.0 + np.exp(float(base["contact_threshold"]) - depth))
+    a_p, a_sec = np.exp(la), np.exp(lsec)
+    for q in (0.3, 1.0):
+        r = np.asarray(physical_systems_batch(dict(base, same_grain=jnp.asarray(q)), [c], num)[0].rates)
+        n = len(la)
+        np.testing.assert_allclose(r[:n, 3, 0], kc * (a_p + (1 - a_p) * a_sec * q * h), rtol=1e-10)
+        np.testing.assert_allclose(r[:n, 1, 0], kc * (1 - a_p) * a_sec * (1 - q * h), rtol=1e-10)
+        np.testing.assert_allclose(r[:n, 3, 0] + r[:n, 1, 0], ref[:n, 3, 0] + ref[:n, 1, 0], rtol=1e-10)
+    # a wider holding step holds a shallow well more often, a deep one less
+    w = np.asarray(physical_systems_batch(dict(base, contact_width=jnp.asarray(3.0)), [c], num)[0].rates)
+    hw = 1.0 / (1.0 + np.exp((float(base["contact_threshold"]) - depth) / 3.0))
+    np.testing.assert_allclose(w[:len(la), 3, 1], kc * (a_p + (1 - a_p) * hw), rtol=1e-10)
+    fz = np.asarray(physical_systems_batch(dict(base, fast_zeta_ratio=jnp.asarray(1e-3)), [c], num)[0].rates)
+    assert fz.shape == ref.shape
+    np.testing.assert_allclose(fz[:-1], ref[:-1], rtol=1e-12)        # the charge classes unchanged
+    np.testing.assert_allclose(fz[-1, 3, 0], ref[-1, 3, 0], rtol=1e-3)  # k_c alpha_p, alpha_p ~ 1
+    assert float(fz[-1, 1, 0]) < 1e-3 * float(fz[-1, 3, 0])          # hardly any secondary capture

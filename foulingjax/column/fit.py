@@ -33,11 +33,11 @@ import numpy as np
 from ..checks import check_output
 from .curves import (COLUMN_AREA, COLUMN_LENGTH, LOG10_QUANTIFICATION_LIMIT, SEGMENT_EDGES, SEGMENT_MIDS_M,
                      peaked)
-from .models import (PHYSICAL_PARAMETERS, PHYSICAL_RETAINED, STRUCTURES, PhysicalNumerics, physical_systems_batch,
+from .models import (OPTIONAL_PARAMETERS, PHYSICAL_PARAMETERS, PHYSICAL_RETAINED, STRUCTURES, PhysicalNumerics, physical_systems_batch,
                      conditions_of, physical_systems, structure_systems)
 from .solver import make_grid, segment_integrals, solve_split
 
-__all__ = ["CurveObjective", "batched_physical_curves", "levenberg_marquardt", "fit_physical", "fit_structure", "column_metrics",
+__all__ = ["CurveObjective", "batched_physical_curves", "levenberg_marquardt", "fit_physical", "fit_structure", "column_metrics", "summarize_metrics",
            "predict_curves", "profile_physical", "floored"]
 
 LOG10_FLOOR = 1e-12
@@ -377,7 +377,8 @@ def _compiled_physical(obj, numerics, free, held_names, combined=False):
     cache = obj.__dict__.setdefault("_compiled", {})
     key = (id(numerics), free, held_names, bool(combined))
     if key not in cache:
-        tr = Bounded({k: PHYSICAL_PARAMETERS[k] for k in free})
+        table = {**PHYSICAL_PARAMETERS, **OPTIONAL_PARAMETERS}
+        tr = Bounded({k: table[k] for k in free})
 
         def res(z, held):
             v = dict(tr.from_z(z))
@@ -393,7 +394,7 @@ def _compiled_physical(obj, numerics, free, held_names, combined=False):
 
 
 def fit_physical(obj: CurveObjective, start=None, fixed=None, numerics=None, maxiter=40, progress=None, hold=(),
-                 combined=None):
+                 combined=None, extra=()):
     """Fit the shared parameters of the physical model to every column of ``obj``.
 
     Args:
@@ -408,6 +409,8 @@ def fit_physical(obj: CurveObjective, start=None, fixed=None, numerics=None, max
         combined: compile residuals and Jacobian as one function (None: when at most
             three parameters are free, where the Jacobian costs little more than the
             residuals and one compilation instead of two saves most of a short fit).
+        extra: names of ``OPTIONAL_PARAMETERS`` fitted as well (terms outside the
+            shipped model; start values from that table unless ``start`` gives them).
 
     Returns:
         dict with ``values``, ``chi2``, ``n_data``, ``iterations``, ``n_evaluations``,
@@ -420,7 +423,11 @@ def fit_physical(obj: CurveObjective, start=None, fixed=None, numerics=None, max
     """
     numerics = PhysicalNumerics() if numerics is None else numerics
     fixed = dict(fixed or {})
-    spec = {k: v for k, v in PHYSICAL_PARAMETERS.items() if k not in fixed}
+    unknown = [k for k in extra if k not in OPTIONAL_PARAMETERS]
+    if unknown:
+        raise ValueError(f"extra must name optional terms ({', '.join(OPTIONAL_PARAMETERS)}); got {', '.join(unknown)}")
+    table = {**PHYSICAL_PARAMETERS, **{k: OPTIONAL_PARAMETERS[k] for k in extra}}
+    spec = {k: v for k, v in table.items() if k not in fixed}
     bad = [k for k in hold if k not in spec]
     if bad:
         raise ValueError(f"hold must name free parameters ({', '.join(spec)}); got {', '.join(bad)}")
@@ -521,6 +528,35 @@ def column_metrics(obj: CurveObjective, i, btec_model, rp_model, rp_fine=None):
                 peaked_data=data_peak, peaked_model=model_peak,
                 peak_depth_data_m=float(depth[int(np.argmax(np.asarray(a["rp"][i])))]),
                 peak_depth_model_m=float(pdepth))
+
+
+def summarize_metrics(metrics, favourable):
+    """The figures of the unfavourable columns that the validation page reports, from
+    :func:`column_metrics` of every column.
+
+    Args:
+        metrics: list of :func:`column_metrics` dicts, one per column.
+        favourable: list of bools, one per column (favourable columns are skipped).
+
+    Returns:
+        dict: ``rp_shape_median``, ``rp_shape_worst``, ``rp_level_rms``,
+        ``rp_raw_median``, ``rp_raw_worst``, ``btec_median``, ``btec_worst`` (log10),
+        ``classified`` (peaked / non-peaked agreeing with the data) of ``n_columns``,
+        ``peaks_within_1cm`` (column ids whose model peak is the data's segment) of
+        ``n_peaked``.
+    """
+    unf = [m for m, f in zip(metrics, favourable) if not f]
+    shape = [m["rp_shape_rms"] for m in unf]
+    raw = [m["rp_rms_raw"] for m in unf]
+    bt = [m["btec_rms"] for m in unf]
+    within = [m["column_id"] for m in unf if m["peaked_data"] and m["peaked_model"]
+              and abs(m["peak_depth_data_m"] - m["peak_depth_model_m"]) <= 0.01 + 1e-9]
+    return {"rp_shape_median": float(np.median(shape)), "rp_shape_worst": float(np.max(shape)),
+            "rp_level_rms": float(np.sqrt(np.mean([m["rp_level_offset"] ** 2 for m in unf]))),
+            "rp_raw_median": float(np.median(raw)), "rp_raw_worst": float(np.max(raw)),
+            "btec_median": float(np.median(bt)), "btec_worst": float(np.max(bt)),
+            "classified": int(sum(m["peaked_data"] == m["peaked_model"] for m in unf)), "n_columns": len(unf),
+            "peaks_within_1cm": within, "n_peaked": int(sum(m["peaked_data"] for m in unf))}
 
 
 def predict_curves(values, conditions, n_cells=100, numerics=None, n_points=201, injection_pv=3.0,

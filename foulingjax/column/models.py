@@ -78,6 +78,19 @@ profiles hyper-exponential, in two parts:
   classes alone cannot (a log-normal zeta spread of 1 leaves its lowest class a barrier).
 
 Favourable columns (alpha = 1) constrain the transport factor and the dispersivity.
+
+Optional terms (``OPTIONAL_PARAMETERS``), absent from the shipped model and read only
+where ``v`` holds them; each was fitted to the Li columns as an extension of the shipped
+fit (``calibration/li_columns_terms.py --extend``), with the result on the validation page:
+
+- ``contact_width``: the width w (kT) of the holding step, h = 1 / (1 + exp((E_c -
+  depth) / w)); absent, w = 1 kT (thermal fluctuations);
+- ``same_grain``: the fraction of secondary-well captures held at a contact of the
+  capturing grain itself (q p_contact h(depth) of them attach at once, the rest enter
+  the near-surface state); absent, 0: every captured colloid first leaves its grain;
+- ``fast_zeta_ratio``: the fast fraction as a low-charge population, zeta = ratio x the
+  measured value, passing through the same rough-surface attachment and secondary-well
+  states as the charge classes; absent, the fast fraction meets no barrier at all.
 """
 
 from __future__ import annotations
@@ -96,7 +109,7 @@ from ..roughness import Roughness, make_draws, mean_asperity_count
 from .curves import COLUMN_LENGTH, zeta_model
 from .solver import ColumnSystem
 
-__all__ = ["STRUCTURES", "PHYSICAL_PARAMETERS", "PHYSICAL_RETAINED", "PHYSICAL_STATES", "PhysicalNumerics", "structure_systems", "physical_systems", "physical_systems_batch", "class_rates_many", "ColumnConditions",
+__all__ = ["STRUCTURES", "PHYSICAL_PARAMETERS", "OPTIONAL_PARAMETERS", "PHYSICAL_RETAINED", "PHYSICAL_STATES", "PhysicalNumerics", "structure_systems", "physical_systems", "physical_systems_batch", "class_rates_many", "ColumnConditions",
            "conditions_of", "POROSITY", "HAMAKER"]
 
 POROSITY = {"glass": 0.375, "quartz": 0.36}
@@ -144,6 +157,15 @@ PHYSICAL_PARAMETERS = {
     "contact_threshold": (2.92, 0.01, 20.0, "kT", "secondary-well depth above which a grain contact holds the colloid"),
     "p_crawl": (0.0067, 1e-6, 0.5, "", "fraction of grain passages of a near-surface colloid that end in the crawl state"),
     "fast_fraction": (0.055, 1e-6, 0.3, "", "fraction of the colloids that attach at every collision (no barrier)"),
+}
+
+
+#: Terms outside the shipped model (module docstring), same layout as ``PHYSICAL_PARAMETERS``;
+#: the start values are those of the extension fits.
+OPTIONAL_PARAMETERS = {
+    "contact_width": (1.0, 0.05, 20.0, "kT", "width of the holding step h(depth) (absent: 1 kT)"),
+    "same_grain": (0.01, 1e-6, 1.0, "", "fraction of secondary-well captures held at a contact of the capturing grain"),
+    "fast_zeta_ratio": (0.1, 1e-3, 1.0, "", "zeta potential of the fast fraction over the measured one"),
 }
 
 
@@ -317,7 +339,10 @@ def class_rates_many(v, conditions, numerics: PhysicalNumerics):
             depth = -to_kT(find_barrier(p, numerics.model).secondary_min, TEMPERATURE)
             return jnp.where(ok, la, jnp.nan), log_secondary_minimum_capture(depth), depth
 
-        return jax.vmap(one)(1e-3 * a["zeta_colloid_mV"] * jnp.exp(v["zeta_spread"] * nodes))
+        zetas = 1e-3 * a["zeta_colloid_mV"] * jnp.exp(v["zeta_spread"] * nodes)
+        if "fast_zeta_ratio" in v:   # the fast fraction as a low-charge population
+            zetas = jnp.concatenate([zetas, (1e-3 * a["zeta_colloid_mV"] * v["fast_zeta_ratio"])[None]])
+        return jax.vmap(one)(zetas)
 
     return jax.vmap(column)(arr)
 
@@ -379,17 +404,26 @@ def physical_systems_batch(v, conditions, numerics: PhysicalNumerics):
         t_pv = jnp.asarray([COLUMN_LENGTH / (conditions[i]["velocity_mday"] / 86400.0) for i in unf],
                            float)[:, None]                          # seconds per pore volume
         a_p = jnp.exp(la)
-        hold = jax.nn.sigmoid(depth - v["contact_threshold"])
+        hold = jax.nn.sigmoid((depth - v["contact_threshold"]) / jnp.asarray(v.get("contact_width", 1.0), float))
         a_m = a_p + (1.0 - a_p) * v["p_contact"] * hold
-        k_a = kc * a_p                                               # bulk -> attached
-        k_w = kc * (1.0 - a_p) * jnp.exp(lsec)                       # bulk -> near-surface
+        # a colloid captured in the secondary well of a grain is held at a contact of
+        # that same grain with probability same_grain p_contact h(depth), before it
+        # leaves the grain (0 where v does not hold it: the colloid first leaves)
+        q = jnp.asarray(v.get("same_grain", 0.0), float) * v["p_contact"] * hold
+        a_sec = jnp.exp(lsec)
+        k_a = kc * (a_p + (1.0 - a_p) * a_sec * q)                   # bulk -> attached
+        k_w = kc * (1.0 - a_p) * a_sec * (1.0 - q)                   # bulk -> near-surface
         k_r = v["escape_prefactor"] * t_pv * jnp.exp(-jnp.maximum(depth, 0.0))   # well -> out
         r = jnp.zeros(la.shape + (4, 4), la.dtype)
         r = r.at[..., 3, 0].set(k_a).at[..., 1, 0].set(k_w).at[..., 0, 1].set(k_r)
         r = r.at[..., 3, 1].set(kc * a_m).at[..., 2, 1].set(jnp.broadcast_to(kc * v["p_crawl"], la.shape))
         r = r.at[..., 1, 2].set(k_r).at[..., 3, 2].set(v["surface_velocity"] * kc * a_m)
-        # the fast fraction attaches at every collision, as on a favourable surface
-        blocks.append(jnp.concatenate([r, direct(kc)], axis=1).reshape((-1, 4, 4)))
+        if "fast_zeta_ratio" in v:
+            # the fast fraction is the last class: colloids of zeta ratio x the measured
+            blocks.append(r.reshape((-1, 4, 4)))
+        else:
+            # the fast fraction attaches at every collision, as on a favourable surface
+            blocks.append(jnp.concatenate([r, direct(kc)], axis=1).reshape((-1, 4, 4)))
     if fav:
         blocks.append(direct(kc_of(fav)))
     rates = jnp.concatenate(blocks) if len(blocks) > 1 else blocks[0]

@@ -225,7 +225,8 @@ def euler_maruyama_fast(key, x0, u0, us_fn, dt, n_steps, p: LangevinParams):
 
     Args:
         key: a JAX PRNG key, or an int seed of the generator's stream.
-        x0, u0: positions (m) and velocities (m/s), arrays of one shape.
+        x0: positions (m).
+        u0: velocities (m/s), an array of the shape of ``x0``.
         us_fn: fluid velocity seen, ``us_fn(x)`` (m/s).
         dt: step (s), at most the stability limit of :func:`euler_maruyama_scan`.
         n_steps: number of steps.
