@@ -77,6 +77,13 @@ def main(argv=None):
     for name in extend:
         if name not in OPTIONAL_PARAMETERS:
             ap.error(f"--extend: unknown optional term {name!r}; known: {', '.join(OPTIONAL_PARAMETERS)}")
+    try:
+        starts = json.loads(a.extend_start)
+    except json.JSONDecodeError as e:
+        ap.error(f"--extend-start must be a JSON object; got {a.extend_start!r} ({e})")
+    if not isinstance(starts, dict) or not all(k in extend for k in starts):
+        ap.error(f"--extend-start must be a JSON object whose keys are among --extend ({', '.join(extend)}); "
+                 f"got {a.extend_start!r}")
     if a.terms is None:
         a.terms = "" if extend else ",".join(OFF)
     terms = [t for t in a.terms.split(",") if t]
@@ -128,7 +135,7 @@ def main(argv=None):
         for name in extend:
             t0 = time.perf_counter()
             first = {k: x for k, x in full["values"].items() if k not in held}
-            first.update({k: float(x) for k, x in json.loads(a.extend_start).items() if k == name})
+            first.update({k: float(x) for k, x in starts.items() if k == name})
             r = fit_physical(obj, start=first, fixed=held,
                              extra=(name,), numerics=num, maxiter=a.extend_maxiter,
                              progress=lambda it, c: print(f"{name} added, iteration {it}: chi2 {c:.2f}",

@@ -484,3 +484,7 @@ def test_optional_terms_reduce_to_the_shipped_model_and_move_the_rates_they_name
     np.testing.assert_allclose(fz[:-1], ref[:-1], rtol=1e-12)        # the charge classes unchanged
     np.testing.assert_allclose(fz[-1, 3, 0], ref[-1, 3, 0], rtol=1e-3)  # k_c alpha_p, alpha_p ~ 1
     assert float(fz[-1, 1, 0]) < 1e-3 * float(fz[-1, 3, 0])          # hardly any secondary capture
+    # an unknown optional term is refused before anything compiles
+    from foulingjax.column.fit import fit_physical
+    with pytest.raises(ValueError, match="extra must name optional terms.*contact_width"):
+        fit_physical(CurveObjective(load_curves()[:1], n_cells=20), numerics=num, extra=("no_such_term",))
