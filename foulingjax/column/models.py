@@ -320,7 +320,9 @@ def class_rates_many(v, conditions, numerics: PhysicalNumerics):
         numerics: the model's :class:`PhysicalNumerics`.
 
     Returns:
-        (ln alpha_p, ln alpha_sec, depth in kT), each of shape (n_columns, n_classes).
+        (ln alpha_p, ln alpha_sec, depth in kT), each of shape (n_columns, n_classes),
+        or (n_columns, n_classes + 1) where ``v`` holds ``fast_zeta_ratio`` (the fast
+        fraction's class last).
     """
     if not conditions:
         e = jnp.zeros((0, len(numerics.weights)))
