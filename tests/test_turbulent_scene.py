@@ -94,3 +94,40 @@ def test_water_attachment_orders_ionic_strengths_and_roughness():
     assert d["arrivals"][0] > 20 and v[1] > 0
     assert v[0] < 1e-6 * v[1]
     assert all(a >= b for a, b in zip(v, vs))
+
+
+def test_bench_numpy_baseline_computes_the_same_step():
+    """The NumPy step the benchmark times against is the JAX step: with the same random
+    numbers, 100 steps of 400 particles (with deposition and re-injection) agree to
+    rounding, so the ratio compares implementations of one computation."""
+    import jax
+    import jax.numpy as jnp
+    import numpy as np
+
+    from foulingjax.bench.turbulent import _NumpyStep
+    from foulingjax.transport import wall_turbulence as wt
+    from foulingjax.transport.channel_flow import channel_statistics
+
+    jax.config.update("jax_enable_x64", True)
+    p = wt.WallTransport(tau_plus=10.0, diffusivity_plus=1e-4, radius_plus=0.1, dt_plus=0.5,
+                         fluid="guingo-minier", re_tau=590)
+    n = 400
+    stats = channel_statistics(p.re_tau)
+    table = wt._table(p.tau_plus, p.dt_plus, "float64")
+    st = wt.init_state(jax.random.PRNGKey(1), p, n, jnp.float64)
+    nps = _NumpyStep(p, np.float64)
+    ns = tuple(np.array(x) for x in (st.y, st.up, st.us, st.phase, st.interface))
+    rng = np.random.default_rng(2)
+    jstep = jax.jit(lambda noise, st: wt.step(noise, st, p, stats, table))
+    hits = 0
+    for _ in range(100):
+        z, uni = rng.standard_normal((n, wt.N_NORMAL)), rng.random((n, wt.N_UNIFORM))
+        st, _, hit = jstep((tuple(jnp.asarray(z[:, j]) for j in range(wt.N_NORMAL)), jnp.asarray(uni)), st)
+        ns, h = nps.advance(ns, z, uni)
+        hits += h
+        assert int(np.sum(np.asarray(hit))) == h
+    assert hits >= 3
+    np.testing.assert_allclose(np.asarray(st.y), ns[0], rtol=1e-9, atol=1e-9)
+    np.testing.assert_allclose(np.asarray(st.up), ns[1], rtol=1e-9, atol=1e-9)
+    np.testing.assert_allclose(np.asarray(st.us), ns[2], rtol=1e-9, atol=1e-9)
+    np.testing.assert_array_equal(np.asarray(st.phase), ns[3])

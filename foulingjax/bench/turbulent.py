@@ -48,26 +48,37 @@ class _NumpyStep:
     ``fluid="guingo-minier"``, ``scheme="exponential"``, ``wall="sink"`` in NumPy."""
 
     def __init__(self, p: wt.WallTransport, dtype):
-        from ..transport.channel_flow import FlowPoint, channel_statistics
+        from ..transport.channel_flow import FlowPoint, _uniform_table, channel_statistics
         from ..transport.exponential import exponential_table
 
         self.p = p
         self.dtype = dtype
         s = channel_statistics(p.re_tau)
-        self.y = np.asarray(s.y, dtype)
-        self.fields = np.stack([np.asarray(getattr(s, f), dtype) for f in FlowPoint._fields], -1)
+        self.eta_max, table = _uniform_table(s)
+        self.fields = np.asarray(table, dtype)
         self.names = FlowPoint._fields
         self.re_tau = s.re_tau
         t = exponential_table(p.tau_plus, p.dt_plus)
         self.s0, self.ds, self.packed = t.s0, t.ds, np.asarray(t.packed, dtype)
+        self.horizontal = np.ascontiguousarray(self.packed[:, [PACKED.index(k) for k in wt._HORIZONTAL]])
+        # the wall-normal T* of the Guingo-Minier model is t_lag or infinite: two rows
+        self.row_frozen = self.packed[0]
+        self.row_lag = np.asarray(wt._row(t, p.dt_plus / wt.GM.t_lag), dtype)
         self.br = wt._brownian_cov(p)
 
     def flow(self, y):
-        yq = np.clip(y, 0.0, self.y[-1])
-        i = np.clip(np.searchsorted(self.y, yq, side="right") - 1, 0, len(self.y) - 2)
-        w = ((yq - self.y[i]) / (self.y[i + 1] - self.y[i]))[:, None]
+        m = self.fields.shape[0] - 1
+        u = np.sqrt(np.clip(y, 0.0, self.eta_max**2)) * (m / self.eta_max)
+        i = np.clip(np.floor(u).astype(np.int64), 0, m - 1)
+        w = (u - i)[:, None]
         v = self.fields[i] * (1 - w) + self.fields[i + 1] * w
         return {k: v[:, j] for j, k in enumerate(self.names)}
+
+    def lookup(self, table, x):
+        u = np.clip((np.log(np.maximum(x, 1e-300)) - self.s0) / self.ds, 0.0, table.shape[0] - 1.000001)
+        i = np.floor(u).astype(np.int64)
+        w = (u - i)[:, None]
+        return table[i] * (1 - w) + table[i + 1] * w
 
     def coefficients(self, y, up, us, phase):
         p, gm = self.p, wt.GM
@@ -109,29 +120,34 @@ class _NumpyStep:
         return tstar, target, bdiff
 
     def __call__(self, state, rng):
+        n = state[0].shape[0]
+        z = rng.standard_normal((n, wt.N_NORMAL), dtype=self.dtype)
+        uni = rng.random((n, wt.N_UNIFORM), dtype=self.dtype)
+        return self.advance(state, z, uni)
+
+    def advance(self, state, z, uni):
+        """One step with normals z (n, 12) and uniforms uni (n, 4): (new state, hits)."""
         p, gm, dt = self.p, wt.GM, self.p.dt_plus
         y, up, us, phase, interface = state
         n = y.shape[0]
-        z = rng.standard_normal((n, wt.N_NORMAL), dtype=self.dtype)
-        uni = rng.random((n, wt.N_UNIFORM), dtype=self.dtype)
         tstar, target, bdiff = self.coefficients(y, up, us, phase)
         v = target + np.asarray(p.gravity_plus, self.dtype)[None, :] * p.tau_plus
         dp, ds = up - v, us - target
-        sidx = np.log(np.maximum(dt / tstar, 1e-300))
-        u = np.clip((sidx - self.s0) / self.ds, 0.0, self.packed.shape[0] - 1.000001)
-        i = np.floor(u).astype(np.int64)
-        w = (u - i)[..., None]
-        c = self.packed[i] * (1 - w) + self.packed[i + 1] * w
-        col = {name: c[..., j] for j, name in enumerate(PACKED)}
-        z1, z2, z3 = z[:, 0:3], z[:, 3:6], z[:, 6]
-        wn = (np.arange(3) == 1)[None, :]
-        noise_p = np.where(wn, col["l_px"] * z3[:, None] + col["l_pp"] * z1, col["m_pp"] * z1)
-        noise_s = np.where(wn, col["l_sx"] * z3[:, None] + col["l_sp"] * z1 + col["l_ss"] * z2,
-                           col["m_sp"] * z1 + col["m_ss"] * z2)
-        up_n = v + col["phi_pp"] * dp + col["phi_ps"] * ds + bdiff * noise_p
-        us_n = target + col["phi_ss"] * ds + bdiff * noise_s
-        dy = (v[:, 1] * dt + col["phi_xp"][:, 1] * dp[:, 1] + col["phi_xs"][:, 1] * ds[:, 1]
-              + bdiff[:, 1] * col["l_xx"][:, 1] * z3)
+        x = dt / tstar
+        up_n, us_n = np.empty_like(up), np.empty_like(us)
+        for i in (0, 2):
+            phi_pp, phi_ps, phi_ss, m_pp, m_sp, m_ss = self.lookup(self.horizontal, x[:, i]).T
+            up_n[:, i] = v[:, i] + phi_pp * dp[:, i] + phi_ps * ds[:, i] + bdiff[:, i] * (m_pp * z[:, i])
+            us_n[:, i] = target[:, i] + phi_ss * ds[:, i] + bdiff[:, i] * (m_sp * z[:, i] + m_ss * z[:, 3 + i])
+        frozen = (phase == wt.SWEEP) | (phase == wt.EJECTION)
+        c = np.where(frozen[:, None], self.row_frozen, self.row_lag)
+        col = {name: c[:, j] for j, name in enumerate(PACKED)}
+        z1, z2, z3 = z[:, 1], z[:, 4], z[:, 6]
+        b1, dp1, ds1 = bdiff[:, 1], dp[:, 1], ds[:, 1]
+        up_n[:, 1] = v[:, 1] + col["phi_pp"] * dp1 + col["phi_ps"] * ds1 + b1 * (col["l_px"] * z3 + col["l_pp"] * z1)
+        us_n[:, 1] = (target[:, 1] + col["phi_ss"] * ds1
+                      + b1 * (col["l_sx"] * z3 + col["l_sp"] * z1 + col["l_ss"] * z2))
+        dy = v[:, 1] * dt + col["phi_xp"] * dp1 + col["phi_xs"] * ds1 + b1 * col["l_xx"] * z3
         if p.diffusivity_plus > 0:
             l11, l21, l22 = self.br
             lu = np.sqrt(l21**2 + l22**2)

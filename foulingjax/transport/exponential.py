@@ -146,11 +146,12 @@ def exponential_coefficients(table: ExponentialTable, dt_over_T):
     return phi, chol
 
 
-def packed_coefficients(table: ExponentialTable, dt_over_T):
+def packed_coefficients(table: ExponentialTable, dt_over_T, names=None):
     """The :data:`PACKED` entries at dt / T (array of any shape): shape (..., 14), one
-    gather per node."""
+    gather per node; ``names``: only these entries, in this order (shape (..., len(names)))."""
+    packed = table.packed if names is None else table.packed[:, [PACKED.index(k) for k in names]]
     s = jnp.log(jnp.maximum(dt_over_T, 1e-300))
-    u = jnp.clip((s - table.s0) / table.ds, 0.0, table.packed.shape[0] - 1.000001)
+    u = jnp.clip((s - table.s0) / table.ds, 0.0, packed.shape[0] - 1.000001)
     i = jnp.floor(u).astype(jnp.int32)
     w = (u - i)[..., None]
-    return table.packed[i] * (1.0 - w) + table.packed[i + 1] * w
+    return packed[i] * (1.0 - w) + packed[i + 1] * w

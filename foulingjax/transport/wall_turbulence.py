@@ -247,9 +247,14 @@ def _k_inner(y, gm: GuingoMinier = GM):
     return k, 2.0 * k * dk
 
 
+def _frozen(phase):
+    """Particles in a sweep or an ejection (V_s held constant)."""
+    return (phase == SWEEP) | (phase == EJECTION)
+
+
 def _gm_wall_normal(y, us1, phase, gm: GuingoMinier = GM):
     """(T*, C, B) of the wall-normal fluid velocity seen in each Guingo-Minier phase."""
-    frozen = (phase == SWEEP) | (phase == EJECTION)
+    frozen = _frozen(phase)
     inner = phase == INNER
     k_int, dk2 = _k_inner(y, gm)
     tstar = jnp.where(frozen, 1e30, gm.t_lag)
@@ -417,20 +422,24 @@ _N_CANDIDATES = 8
 
 
 def draw_noise(rng, key, counter, n, dtype):
-    """(normals (n, 12), uniforms (n, 4)) for one step: ``rng="jax"`` from the PRNG
-    ``key`` (threefry), ``rng="fast"`` from the counter-based generator of
-    :mod:`foulingjax.transport.fastrng`, stream (seed = key, step = counter), six
-    Box-Muller pairs per particle."""
+    """(normals, uniforms (n, 4)) for one step, the normals a tuple of 12 arrays (n,):
+    ``rng="jax"`` from the PRNG ``key`` (threefry), ``rng="fast"`` from the
+    counter-based generator of :mod:`foulingjax.transport.fastrng`, stream (seed = key,
+    step = counter), six Box-Muller pairs per particle. (The normals stay separate
+    arrays: joined into one (n, 12) array they cost XLA its fusion of the generator, 3x
+    slower on CPU.)"""
     if rng == "fast":
         # drawn in float32 (24-bit normals are far finer than any weak observable needs;
         # float32 logarithms vectorise, float64 ones do not), then cast
         from .fastrng import normal_pairs, uniform_pairs
         za, zb = normal_pairs(key, 2 * counter, (n, N_NORMAL // 2), jnp.float32)
         u1, u2 = uniform_pairs(key, 2 * counter + 1, n * N_UNIFORM // 2, jnp.float32)
-        return (jnp.concatenate([za, zb], axis=1).astype(dtype),
-                jnp.concatenate([u1, u2]).reshape(n, N_UNIFORM).astype(dtype))
+        half = N_NORMAL // 2
+        z = tuple(za[:, j].astype(dtype) for j in range(half)) + tuple(zb[:, j].astype(dtype) for j in range(half))
+        return z, jnp.concatenate([u1, u2]).reshape(n, N_UNIFORM).astype(dtype)
     k1, k2 = jax.random.split(jax.random.fold_in(key, counter))
-    return (jax.random.normal(k1, (n, N_NORMAL), dtype), jax.random.uniform(k2, (n, N_UNIFORM), dtype))
+    z = jax.random.normal(k1, (n, N_NORMAL), dtype)
+    return tuple(z[:, j] for j in range(N_NORMAL)), jax.random.uniform(k2, (n, N_UNIFORM), dtype)
 
 
 def candidate_indices(u, n, k=_N_CANDIDATES):
@@ -443,10 +452,23 @@ def candidate_indices(u, n, k=_N_CANDIDATES):
     return (h % jnp.uint32(n)).astype(jnp.int32)
 
 
+#: Table columns of the components whose position is not tracked.
+_HORIZONTAL = ("phi_pp", "phi_ps", "phi_ss", "m_pp", "m_sp", "m_ss")
+
+
+def _row(table: ExponentialTable, dt_over_T: float):
+    """The :data:`PACKED` entries at one value of dt / T, interpolated as
+    :func:`packed_coefficients` does (a constant of the compiled step)."""
+    u = min(max((float(np.log(max(dt_over_T, 1e-300))) - table.s0) / table.ds, 0.0), table.packed.shape[0] - 1.000001)
+    i = int(np.floor(u))
+    w = float(u - i)
+    return table.packed[i] * (1.0 - w) + table.packed[i + 1] * w
+
+
 def step(noise, state: WallState, p: WallTransport, stats: ChannelStatistics, table: ExponentialTable | None,
          alpha=1.0):
-    """One step of the ensemble with the random numbers ``noise`` (:func:`draw_noise`).
-    Returns (new state, deposited amount (n,), arrivals (n,) bool). ``alpha``: deposition
+    """One step of the ensemble with the random numbers ``noise`` (:func:`draw_noise`:
+    a tuple of 12 normal arrays (n,) and the uniforms (n, 4)). Returns (new state, deposited amount (n,), arrivals (n,) bool). ``alpha``: deposition
     probability per arrival (``wall="attach"``; array (n,) or scalar)."""
     z, uni = noise
     dt = p.dt_plus
@@ -462,38 +484,49 @@ def step(noise, state: WallState, p: WallTransport, stats: ChannelStatistics, ta
         v = target + g * p.tau_plus                      # (n, 3) the velocity U_p relaxes to
         dp = state.up - v
         ds = state.us - target
-        c = packed_coefficients(table, dt / tstar)       # (n, 3, 14)
-        col = lambda name: c[..., PACKED.index(name)]    # noqa: E731
-        z1, z2, z3 = z[:, 0:3], z[:, 3:6], z[:, 6]       # (U_p, U_s) noise per component, x noise
-        # wall-normal: full (x, U_p, U_s) factor; the others: the (U_p, U_s) block
-        l_px, l_pp, l_sx, l_sp, l_ss = (col(k) for k in ("l_px", "l_pp", "l_sx", "l_sp", "l_ss"))
-        m_pp, m_sp, m_ss = col("m_pp"), col("m_sp"), col("m_ss")
-        wn = (jnp.arange(3) == 1)[None, :]
-        noise_p = jnp.where(wn, l_px * z3[:, None] + l_pp * z1, m_pp * z1)
-        noise_s = jnp.where(wn, l_sx * z3[:, None] + l_sp * z1 + l_ss * z2, m_sp * z1 + m_ss * z2)
-        up = v + col("phi_pp") * dp + col("phi_ps") * ds + bdiff * noise_p
-        us = target + col("phi_ss") * ds + bdiff * noise_s
-        dy = (v[:, 1] * dt + col("phi_xp")[:, 1] * dp[:, 1] + col("phi_xs")[:, 1] * ds[:, 1]
-              + bdiff[:, 1] * col("l_xx")[:, 1] * z3)
+        x = dt / tstar
+        # streamwise and spanwise: the (U_p, U_s) block of the table; (U_p, U_s) noise
+        # z[i], z[3 + i]
+        ups, uss = [None] * 3, [None] * 3
+        for i in (0, 2):
+            c = packed_coefficients(table, x[:, i], _HORIZONTAL)
+            phi_pp, phi_ps, phi_ss, m_pp, m_sp, m_ss = (c[:, j] for j in range(6))
+            ups[i] = v[:, i] + phi_pp * dp[:, i] + phi_ps * ds[:, i] + bdiff[:, i] * (m_pp * z[i])
+            uss[i] = target[:, i] + phi_ss * ds[:, i] + bdiff[:, i] * (m_sp * z[i] + m_ss * z[3 + i])
+        # wall-normal: the full (x, U_p, U_s) factor, noise z[1], z[4], z[6]
+        if p.fluid == "guingo-minier":
+            # T* is t_lag or infinite (a structure): two rows of the table, no lookup
+            c = jnp.where(_frozen(state.phase)[:, None], table.packed[0], _row(table, dt / GM.t_lag)[None, :])
+        else:
+            c = packed_coefficients(table, x[:, 1])
+        col = {name: c[:, j] for j, name in enumerate(PACKED)}
+        z1, z2, z3 = z[1], z[4], z[6]
+        b1, dp1, ds1 = bdiff[:, 1], dp[:, 1], ds[:, 1]
+        ups[1] = v[:, 1] + col["phi_pp"] * dp1 + col["phi_ps"] * ds1 + b1 * (col["l_px"] * z3 + col["l_pp"] * z1)
+        uss[1] = (target[:, 1] + col["phi_ss"] * ds1
+                  + b1 * (col["l_sx"] * z3 + col["l_sp"] * z1 + col["l_ss"] * z2))
+        dy = v[:, 1] * dt + col["phi_xp"] * dp1 + col["phi_xs"] * ds1 + b1 * col["l_xx"] * z3
     else:
         sq = float(np.sqrt(dt))
-        us = state.us + (target - state.us) / tstar * dt + bdiff * sq * z[:, 0:3]
+        us = state.us + (target - state.us) / tstar * dt + bdiff * sq * jnp.stack(z[0:3], -1)
         up = state.up + ((state.us - state.up) / p.tau_plus + g) * dt
         dy = state.up[:, 1] * dt
     if p.diffusivity_plus > 0.0:
-        zb = z[:, 7:10]
+        zb = z[7:10]
         if p.scheme == "exponential":
             l11, l21, l22 = _brownian_cov(p)
             lu = float(np.sqrt(l21**2 + l22**2))
-            dy = dy + l11 * z[:, 10]
-            up = up + jnp.stack([lu * zb[:, 0], l21 * z[:, 10] + l22 * zb[:, 1], lu * zb[:, 2]], -1)
+            dy = dy + l11 * z[10]
+            ups = [ups[0] + lu * zb[0], ups[1] + (l21 * z[10] + l22 * zb[1]), ups[2] + lu * zb[2]]
         else:
             kb = float(np.sqrt(2.0 * p.diffusivity_plus) / p.tau_plus * np.sqrt(dt))
-            up = up + kb * zb
+            up = up + kb * jnp.stack(zb, -1)
+    if p.scheme == "exponential":
+        up, us = jnp.stack(ups, -1), jnp.stack(uss, -1)
     y = state.y + dy
     phase, interface = state.phase, state.interface
     if p.fluid == "guingo-minier":
-        phase, vs = _gm_transitions(uni[:, 0], uni[:, 1], z[:, 11], phase, y, us[:, 1], interface, dt)
+        phase, vs = _gm_transitions(uni[:, 0], uni[:, 1], z[11], phase, y, us[:, 1], interface, dt)
         us = us.at[:, 1].set(vs)
     # top: specular reflection (a sweep becomes an ejection and back)
     over = y > p.y_top
@@ -608,8 +641,11 @@ def _build_runner(p: WallTransport, n: int, groups: int, dtype, rng: str, stats:
 
     def chunk_fn(state, counters, alpha, key, measure):
         def body(carry, c):
-            st, dep, ref, arr = carry
-            noise = draw_noise(rng, key, c, n, dtype)
+            st, noise, dep, ref, arr = carry
+            # the next step's random numbers travel in the loop carry: drawn beside the
+            # step, not fused into it (XLA would recompute the generator in every
+            # fusion that reads a normal, 3x slower on CPU)
+            nxt = draw_noise(rng, key, c + 1, n, dtype)
             st, d, hit = step(noise, st, p, stats, table, alpha)
             inref = (st.y >= p.y_ref).astype(dtype)
             inref = inref[:, None] * st.weight if st.weight.ndim == 2 else inref * st.weight
@@ -617,10 +653,11 @@ def _build_runner(p: WallTransport, n: int, groups: int, dtype, rng: str, stats:
             dep = dep + m * jax.ops.segment_sum(d, gid, groups)
             ref = ref + m * p.dt_plus * jax.ops.segment_sum(inref, gid, groups)
             arr = arr + m * jax.ops.segment_sum(hit.astype(dtype), gid, groups)
-            return (st, dep, ref, arr), None
+            return (st, nxt, dep, ref, arr), None
 
         z = jnp.zeros((groups,) + state.weight.shape[1:], dtype)
-        (state, dep, ref, arr), _ = jax.lax.scan(body, (state, z, z, jnp.zeros((groups,), dtype)), counters)
+        first = draw_noise(rng, key, counters[0], n, dtype)
+        (state, _, dep, ref, arr), _ = jax.lax.scan(body, (state, first, z, z, jnp.zeros((groups,), dtype)), counters)
         return state, dep, ref, arr
 
     return jax.jit(chunk_fn, static_argnums=4)
@@ -700,10 +737,14 @@ def trajectories(seed: int, p: WallTransport, n: int, n_steps: int, dtype=jnp.fl
 
     @jax.jit
     def run(state):
-        def body(st, c):
-            st, _, hit = step(draw_noise("fast", key, c, n, dtype), st, p, stats, table)
-            return st, (st.y, st.phase, st.us[:, 1], st.up[:, 1], hit)
-        return jax.lax.scan(body, state, jnp.arange(n_steps, dtype=jnp.uint32))
+        def body(carry, c):
+            st, noise = carry
+            nxt = draw_noise("fast", key, c + 1, n, dtype)     # drawn beside the step (run_deposition)
+            st, _, hit = step(noise, st, p, stats, table)
+            return (st, nxt), (st.y, st.phase, st.us[:, 1], st.up[:, 1], hit)
+        first = draw_noise("fast", key, jnp.uint32(0), n, dtype)
+        (st, _), rec = jax.lax.scan(body, (state, first), jnp.arange(n_steps, dtype=jnp.uint32))
+        return st, rec
 
     state, (y, ph, us, up, hit) = run(state)
     return {"t": np.arange(1, n_steps + 1) * p.dt_plus, "y": np.asarray(y), "phase": np.asarray(ph),
