@@ -161,6 +161,93 @@ def test_tracers_stay_well_mixed_and_recover_the_dns_statistics():
             assert np.var(u[sel] - np.asarray(f.U)) == pytest.approx(float(np.mean(f.uu)), rel=0.1)
 
 
+def _deterministic_run(p, stats, y0, up0, us0, t_end):
+    """The exponential scheme with zero noise from one initial condition: (y, U_p, U_s)
+    at t_end."""
+    table = wt._table(p.tau_plus, p.dt_plus, "float64")
+    n = 2
+    st = wt.init_state(jax.random.PRNGKey(0), p, n, stats=stats)
+    st = st._replace(y=jnp.full((n,), y0), up=jnp.tile(jnp.asarray(up0), (n, 1)),
+                     us=jnp.tile(jnp.asarray(us0), (n, 1)))
+    noise = (tuple(jnp.zeros(n) for _ in range(wt.N_NORMAL)), jnp.full((n, wt.N_UNIFORM), 0.5))
+
+    @jax.jit
+    def run(st):
+        return jax.lax.scan(lambda s, _: (wt.step(noise, s, p, stats, table)[0], None), st, None,
+                            length=int(round(t_end / p.dt_plus)))[0]
+    s = run(st)
+    return np.concatenate([np.asarray(s.y[:1]), np.asarray(s.up[0]), np.asarray(s.us[0])])
+
+
+def test_exponential_step_converges_at_first_order_to_the_drift_equations():
+    """Zero noise: the scheme integrates the drift of (y, U_p, U_s) with its coefficients
+    (relaxation to U(y) over T*_L(y), the Csanady factors of the settling slip, the
+    mean-shear, pressure-gradient and viscous terms, Thomson's drift) frozen over each
+    step. A particle (tau+ = 10) settling from y+ = 40 to 23 in 40 t+ reaches the
+    solution of the same equations by an adaptive 8th-order Runge-Kutta (scipy, rtol
+    1e-11) at first order in the step: the error halves with the step from dt+ = 1.6 to
+    0.1 (local order 0.85-1.2), to within 0.1 % at dt+ = 0.1."""
+    stats = cf.channel_statistics(590)
+    p = wt.WallTransport(tau_plus=10.0, fluid="langevin", wall="reflect", re_tau=590,
+                         gravity_plus=(0.0, -0.05, 0.0))
+    y0, t_end = 40.0, 40.0
+    us0 = np.array([float(cf.flow_at(stats, jnp.asarray([y0])).U[0]), 0.0, 0.0])
+    up0 = us0 + np.array(p.gravity_plus) * p.tau_plus
+    g = jnp.asarray(p.gravity_plus)
+
+    @jax.jit
+    def rhs(s):
+        y, up, us = s[0:1], s[1:4][None], s[4:7][None]
+        _, tstar, target, _ = wt.fluid_coefficients(p, stats, y, up, us)
+        return jnp.concatenate([up[0, 1:2], (us - up)[0] / p.tau_plus + g, ((target - us) / tstar)[0]])
+
+    sol = integrate.solve_ivp(lambda t, s: np.asarray(rhs(jnp.asarray(s))), (0.0, t_end),
+                              np.concatenate([[y0], up0, us0]), method="DOP853", rtol=1e-11, atol=1e-11)
+    ref = sol.y[:, -1]
+    assert 20.0 < ref[0] < 26.0          # the particle crossed the buffer-log region
+    errs = []
+    for dt in (1.6, 0.8, 0.4, 0.2, 0.1):
+        e = _deterministic_run(p._replace(dt_plus=dt), stats, y0, up0, us0, t_end) - ref
+        errs.append(np.abs(e[[0, 1, 4]]))     # y+, U_p,x, U_s,x
+    errs = np.array(errs)
+    order = np.log2(errs[:-1] / errs[1:])
+    assert np.all((order > 0.85) & (order < 1.2)), order
+    assert np.all(errs[-1] < 1e-3 * np.abs(ref[[0, 1, 4]])), errs[-1]     # dt+ = 0.1: within 0.1 %
+
+
+@pytest.mark.slow
+def test_second_moments_converge_at_first_order_in_the_step():
+    """With the noise: 1e6 particles (tau+ = 1) start at y+ = 10 with U_s = (U(y), 0, 0);
+    after 2 t+ the mean square wall-normal particle velocity <U_p,y^2>, built by the
+    fluid forcing B(y) along the paths, converges in the step at first order against
+    dt+ = 1/16 (common random numbers: step k uses the same normals at every dt): the
+    errors at dt+ = 1, 1/2, 1/4 fall as c (dt - 1/16), first order against a reference
+    with its own first-order error, within 0.3 in the local order; they are 5-50
+    standard errors of the difference."""
+    stats = cf.channel_statistics(590)
+    n, y0, t_end = 1_000_000, 10.0, 2.0
+
+    def moment(dt):
+        p = wt.WallTransport(tau_plus=1.0, dt_plus=dt, fluid="langevin", wall="reflect", re_tau=590)
+        st = wt.init_state(jax.random.PRNGKey(1), p, n, stats=stats)
+        f = cf.flow_at(stats, jnp.full((n,), y0))
+        us = jnp.stack([f.U, 0.0 * f.U, 0.0 * f.U], -1)
+        st = st._replace(y=jnp.full((n,), y0), us=us, up=us)
+        _, s = wt.run_deposition(1, p, n, 0, int(round(t_end / dt)), state=st, stats=stats)
+        v2 = np.asarray(s.up[:, 1]) ** 2
+        return v2.mean(), v2.std() / np.sqrt(n)
+
+    h = 1.0 / 16.0
+    ref, se = moment(h)
+    dts = np.array([1.0, 0.5, 0.25])
+    errs = np.array([ref - moment(dt)[0] for dt in dts])
+    assert np.all(errs > 5 * np.sqrt(2) * se), (errs, se)     # a coarse step under-builds the variance
+    order = np.log2(errs[:-1] / errs[1:])
+    # first order, measured against a reference with its own first-order error c h
+    first = np.log2((dts[:-1] - h) / (dts[1:] - h))             # 1.10, 1.22 (second order: 2.0, 2.0)
+    assert np.all(np.abs(order - first) < 0.3), (order, first)
+
+
 def test_euler_maruyama_is_refused_above_its_stability_limit():
     p = wt.WallTransport(tau_plus=0.05, dt_plus=0.2, scheme="euler")
     with pytest.raises(StabilityError, match="tau_p"):
