@@ -3,6 +3,7 @@ way a user runs them (in-process through the console entry point)."""
 
 import json
 import math
+import re
 from pathlib import Path
 
 import pytest
@@ -167,7 +168,7 @@ def test_profile_walks_outwards_from_the_fit(monkeypatch):
 
     calls = []
 
-    def fake_fit(obj, start=None, fixed=None, numerics=None, maxiter=None, hold=()):
+    def fake_fit(obj, start=None, fixed=None, numerics=None, maxiter=None, hold=(), extra=()):
         # the profiled parameter is held at its grid value inside the fit's free set
         assert hold == ("coverage",) and "coverage" not in fixed
         g = start["coverage"]
@@ -289,3 +290,77 @@ def test_curve_fit_runs_in_the_precision_its_config_declares(tmp_path, capsys):
     err = capsys.readouterr().err
     assert "precision must be one of float64, float32" in err and "float16" in err and "Traceback" not in err
     assert not (tmp_path / "S.h5").exists()
+
+
+def test_configs_take_the_optional_terms_and_check_their_values(tmp_path):
+    """The optional terms of the column model (``OPTIONAL_PARAMETERS``) are named in a
+    config like the shipped ones: free (fitted as extensions, from a given or the
+    default start) or fixed; a value outside a term's range, a fixed term without a
+    value and an unknown name are refused before anything compiles, naming the
+    parameter and its range."""
+    import tomllib
+
+    from foulingjax.column.config import _parameters, curve_fit_extra, curve_fit_free
+    from foulingjax.column.models import OPTIONAL_PARAMETERS
+
+    cfg = tomllib.loads("""
+[parameters.contact_width]
+value = 1.5
+[parameters.same_grain]
+[parameters.fast_zeta_ratio]
+value = 0.2
+fixed = true
+""")
+    fixed, start = _parameters(cfg)
+    assert fixed == {"fast_zeta_ratio": 0.2}
+    assert start == {"contact_width": 1.5, "same_grain": OPTIONAL_PARAMETERS["same_grain"][0]}
+    assert curve_fit_extra(cfg) == ("contact_width", "same_grain")
+    path = tmp_path / "c.toml"
+    path.write_text('kind = "column_curves"\n[parameters.contact_width]\nvalue = 2.0\n')
+    assert curve_fit_free(path)[-1] == "contact_width"
+    lo, hi = OPTIONAL_PARAMETERS["contact_width"][1:3]
+    for text, needle in ((f"[parameters.contact_width]\nvalue = {hi * 2}\n", f"[{lo:g}, {hi:g}]"),
+                         ("[parameters.contact_width]\nfixed = true\n", "needs a value"),
+                         ("[parameters.contact_width]\nvalue = 1.0\nfixed = 1\n", "true or false"),
+                         ("[parameters.width]\nvalue = 1.0\n", "contact_width")):
+        with pytest.raises(ValueError, match=re.escape(needle)):
+            _parameters(tomllib.loads(text))
+
+
+def test_curve_fit_frees_an_optional_term_named_in_its_config(tmp_path, capsys):
+    """A fit whose config names an optional term fits it beside the shipped ones and
+    reports it; on the favourable glass column (no barrier: the holding step never
+    acts) the data cannot see the step's width, so it is reported not identified,
+    with its whole range as interval."""
+    from foulingjax.column.models import OPTIONAL_PARAMETERS
+
+    cfg = _write_config(tmp_path, "favorable")
+    cfg.write_text(cfg.read_text() + "[parameters.contact_width]\nvalue = 2.0\n")
+    out = tmp_path / "R.h5"
+    assert main(["fit", str(cfg), "--out", str(out), "--json"]) == 0
+    p = json.loads(capsys.readouterr().out)["parameters"]["contact_width"]
+    assert not p["fixed"] and not p["identified"]
+    assert (p["lower"], p["upper"]) == OPTIONAL_PARAMETERS["contact_width"][1:3]
+    assert "contact_width" in read_h5(out)["values"]
+
+
+def test_predict_carries_an_optional_term_of_the_result(tmp_path, capsys):
+    """``predict`` evaluates the model with every value of the result, optional terms
+    included: a result with a wide holding step (contact_width 10 kT) predicts a
+    different retention profile at 20 mM on glass (secondary well near the holding
+    threshold) than the same result without it (1 kT)."""
+    from foulingjax.column.models import PHYSICAL_PARAMETERS
+    from foulingjax.io import write_h5
+
+    text = "kind = 'column_curves'\n[numerics]\nn_cells = 20\nn_classes = 3\nrealizations = 2\npoints = 60\n"
+    base = {k: v[0] for k, v in PHYSICAL_PARAMETERS.items()}
+    cond = tmp_path / "c.csv"
+    cond.write_text("medium,colloid_um,velocity_mday,IS_mM,C0_per_mL\nglass,1.1,4.0,20.0,3.3e6\n")
+    rp = []
+    for extra in ({}, {"contact_width": 10.0}):
+        out = tmp_path / f"R{len(extra)}.h5"
+        write_h5(out, {"kind": "column_curves", "config_path": "x.toml", "config_text": text,
+                       "values": {**base, **extra}})
+        assert main(["predict", str(out), str(cond), "--json"]) == 0
+        rp.append(json.loads(capsys.readouterr().out)[0]["rp"]["log10_retained_per_segment"])
+    assert max(abs(a - b) for a, b in zip(*rp)) > 0.01, rp

@@ -13,9 +13,13 @@ import numpy as np
 
 from .curves import load_curves
 from .fit import CurveObjective, column_metrics, fit_physical
-from .models import PHYSICAL_PARAMETERS, PhysicalNumerics
+from .models import OPTIONAL_PARAMETERS, PHYSICAL_PARAMETERS, PhysicalNumerics
 
-__all__ = ["is_curve_config", "run_curve_fit", "curve_fit_summary", "plot_curve_fit"]
+#: Every parameter a curve-fit config may name: the shipped model's and the optional terms.
+ALL_PARAMETERS = {**PHYSICAL_PARAMETERS, **OPTIONAL_PARAMETERS}
+
+__all__ = ["is_curve_config", "run_curve_fit", "curve_fit_summary", "plot_curve_fit", "curve_fit_extra",
+           "ALL_PARAMETERS"]
 
 
 def is_curve_config(text):
@@ -83,15 +87,41 @@ def load_curve_fit(config_path, text=None):
     n_cells = int(cfg.get("numerics", {}).get("n_cells", 100))
     obj = CurveObjective(cols, sigma_btec=sig["sigma_btec"], sigma_rp=sig["sigma_rp"],
                          sigma_c0=sig["sigma_c0_log10"], n_cells=n_cells)
+    fixed, start = _parameters(cfg)
+    return obj, _numerics(cfg), fixed, start, int(cfg.get("numerics", {}).get("maxiter", 25)), cfg
+
+
+def _parameters(cfg):
+    """(fixed, start) from the config's [parameters] tables, validated: a name of the
+    shipped model or of an optional term (:data:`ALL_PARAMETERS`), a finite ``value``
+    inside the parameter's range, ``fixed`` a boolean."""
     fixed, start = {}, {}
     for name, spec in cfg.get("parameters", {}).items():
-        if name not in PHYSICAL_PARAMETERS:
-            raise ValueError(f"unknown parameter {name!r}; known: {', '.join(PHYSICAL_PARAMETERS)}")
-        if spec.get("fixed", False):
-            fixed[name] = float(spec["value"])
-        elif "value" in spec:
-            start[name] = float(spec["value"])
-    return obj, _numerics(cfg), fixed, start, int(cfg.get("numerics", {}).get("maxiter", 25)), cfg
+        if name not in ALL_PARAMETERS:
+            raise ValueError(f"unknown parameter {name!r}; known: {', '.join(PHYSICAL_PARAMETERS)} and the "
+                             f"optional terms {', '.join(OPTIONAL_PARAMETERS)}")
+        if not isinstance(spec, dict):
+            raise ValueError(f"[parameters.{name}] must be a table (value = ..., fixed = ...); got {spec!r}")
+        if not isinstance(spec.get("fixed", False), bool):
+            raise ValueError(f"[parameters.{name}] fixed must be true or false; got {spec['fixed']!r}")
+        if spec.get("fixed", False) and "value" not in spec:
+            raise ValueError(f"[parameters.{name}] fixed = true needs a value")
+        if "value" in spec:
+            lo, hi = ALL_PARAMETERS[name][1:3]
+            v = spec["value"]
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not (lo <= float(v) <= hi):
+                raise ValueError(f"[parameters.{name}] value must be a number in [{lo:g}, {hi:g}]; got {v!r}")
+            (fixed if spec.get("fixed", False) else start)[name] = float(v)
+        elif name in OPTIONAL_PARAMETERS:
+            start[name] = float(OPTIONAL_PARAMETERS[name][0])     # named: fitted from its default start
+    return fixed, start
+
+
+def curve_fit_extra(cfg):
+    """The optional terms (:data:`~foulingjax.column.models.OPTIONAL_PARAMETERS`) a config
+    fits: those it names without ``fixed = true`` (a fixed one is held at its value)."""
+    return tuple(k for k, spec in cfg.get("parameters", {}).items()
+                 if k in OPTIONAL_PARAMETERS and not (isinstance(spec, dict) and spec.get("fixed", False)))
 
 
 def curve_fit_free(config_path, text=None):
@@ -100,7 +130,7 @@ def curve_fit_free(config_path, text=None):
     text = Path(config_path).read_text() if text is None else text
     cfg = tomllib.loads(text)
     held = {k for k, spec in cfg.get("parameters", {}).items() if isinstance(spec, dict) and spec.get("fixed")}
-    return [k for k in PHYSICAL_PARAMETERS if k not in held]
+    return [k for k in PHYSICAL_PARAMETERS if k not in held] + list(curve_fit_extra(cfg))
 
 
 def run_curve_fit(config_path, maxiter=None, text=None, profile=(), profile_points=5, progress=None,
@@ -145,7 +175,9 @@ def _run_curve_fit(config_path, maxiter, text, profile, profile_points, progress
     if profile and not (isinstance(profile_points, int) and 3 <= profile_points <= 50):
         raise ValueError(f"profile_points must be an integer in [3, 50]; got {profile_points!r}")
     obj, num, fixed, start, mi, cfg = load_curve_fit(config_path, text)
-    res = fit_physical(obj, start=start, fixed=fixed, numerics=num, maxiter=mi if maxiter is None else maxiter)
+    extra = curve_fit_extra(cfg)
+    res = fit_physical(obj, start=start, fixed=fixed, numerics=num, maxiter=mi if maxiter is None else maxiter,
+                       extra=extra)
     tree = run_curve_fit_tree(obj, num, res, fixed, cfg, config_path, text)
     if profile:
         from .fit import profile_interval, profile_physical
@@ -153,10 +185,10 @@ def _run_curve_fit(config_path, maxiter, text, profile, profile_points, progress
         level = 4.0 * max(res["reduced_chi2"], 1.0)
         tree["profile_intervals"] = {}
         for name in profile:
-            lo, hi = PHYSICAL_PARAMETERS[name][1:3]
+            lo, hi = ALL_PARAMETERS[name][1:3]
             grid = np.geomspace(lo * 1.05, hi / 1.05, profile_points)
             pr = profile_physical(obj, name, grid, res, numerics=num, maxiter=profile_maxiter, fixed=fixed,
-                                  progress=progress)
+                                  progress=progress, extra=extra)
             tree["profile_intervals"][name] = {"values": np.asarray(pr["values"]), "chi2": np.asarray(pr["chi2"]),
                                                "fits": pr["fits"], "level": level}
         # a profile point below the fit: Levenberg-Marquardt stopped in another valley;
@@ -166,7 +198,7 @@ def _run_curve_fit(config_path, maxiter, text, profile, profile_points, progress
         c_best, f_best = min(pts, key=lambda t: t[0]) if pts else (np.inf, None)
         if c_best < res["chi2"] - 1.0:
             res2 = fit_physical(obj, start={k: x for k, x in f_best.items() if k not in fixed}, fixed=fixed,
-                                numerics=num, maxiter=mi if maxiter is None else maxiter)
+                                numerics=num, maxiter=mi if maxiter is None else maxiter, extra=extra)
             if res2["chi2"] < res["chi2"]:
                 tree["first_fit"] = {"chi2": res["chi2"], "values": res["values"]}
                 profile_only = {k: v for k, v in tree["profile_intervals"].items()}
@@ -176,7 +208,7 @@ def _run_curve_fit(config_path, maxiter, text, profile, profile_points, progress
                 tree["n_evaluations"] += res["n_evaluations"]
                 res = res2
         for name, p in tree["profile_intervals"].items():
-            lo, hi = PHYSICAL_PARAMETERS[name][1:3]
+            lo, hi = ALL_PARAMETERS[name][1:3]
             a, b, a_b, b_b = profile_interval(p["values"], p["chi2"], res["values"][name], res["chi2"], p["level"],
                                               lo, hi)
             p.update(lower=a, upper=b, lower_at_bound=a_b, upper_at_bound=b_b)
@@ -194,23 +226,23 @@ def run_curve_fit_tree(obj, num, res, fixed, cfg, config_path, text):
     params = {}
     for k, name in enumerate(res["free"]):
         val = res["values"][name]
-        lo, hi = PHYSICAL_PARAMETERS[name][1:3]
+        lo, hi = ALL_PARAMETERS[name][1:3]
         if name in res["not_constrained"]:
             # the data do not see this parameter: the interval is its whole range
-            params[name] = {"value": val, "lower": lo, "upper": hi, "unit": PHYSICAL_PARAMETERS[name][3],
+            params[name] = {"value": val, "lower": lo, "upper": hi, "unit": ALL_PARAMETERS[name][3],
                             "sd_ln": float("inf"), "identified": False, "fixed": False}
             continue
         if name in res["at_bounds"]:
             # driven onto a bound: no Gauss-Newton interval (the slope of the transform is 0)
-            params[name] = {"value": val, "lower": val, "upper": val, "unit": PHYSICAL_PARAMETERS[name][3],
+            params[name] = {"value": val, "lower": val, "upper": val, "unit": ALL_PARAMETERS[name][3],
                             "sd_ln": float("nan"), "identified": False, "fixed": False, "at_bound": True}
             continue
         # the Gauss-Newton interval, within the parameter's range
         params[name] = {"value": val, "lower": float(max(val * math.exp(-2 * sd[k]), lo)),
-                        "upper": float(min(val * math.exp(2 * sd[k]), hi)), "unit": PHYSICAL_PARAMETERS[name][3],
+                        "upper": float(min(val * math.exp(2 * sd[k]), hi)), "unit": ALL_PARAMETERS[name][3],
                         "sd_ln": float(sd[k]), "identified": bool(sd[k] < math.log(10.0) / 2), "fixed": False}
     for name, val in fixed.items():
-        params[name] = {"value": val, "lower": val, "upper": val, "unit": PHYSICAL_PARAMETERS[name][3],
+        params[name] = {"value": val, "lower": val, "upper": val, "unit": ALL_PARAMETERS[name][3],
                         "sd_ln": 0.0, "identified": False, "fixed": True}
     return {"kind": "column_curves", "name": cfg.get("name", "column_curves"), "config_path": str(config_path),
             "config_text": text, "parameters": params, "values": res["values"], "chi2": res["chi2"],

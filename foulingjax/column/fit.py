@@ -696,10 +696,12 @@ def _within_capacity(obj, start, fixed, numerics, held):
                                      PHYSICAL_PARAMETERS["coverage"][1] * 1.01)}
 
 
-def profile_physical(obj: CurveObjective, name, grid, best, numerics=None, maxiter=6, progress=None, fixed=None):
+def profile_physical(obj: CurveObjective, name, grid, best, numerics=None, maxiter=6, progress=None, fixed=None,
+                     extra=()):
     """Profile likelihood of one shared parameter: at each value of ``grid`` the
     parameter is held and the others re-fitted by Levenberg-Marquardt (``fixed``:
-    parameters held throughout, as in the fit). The profile walks outwards from the fit
+    parameters held throughout, as in the fit; ``extra``: the optional terms the fit
+    freed, :func:`fit_physical`). The profile walks outwards from the fit
     ``best`` (the :func:`fit_physical` result): the grid values below the fitted value
     in decreasing order, then those above in increasing order, each point warm-started
     from its neighbour towards the optimum, so that every point starts in the valley.
@@ -729,7 +731,7 @@ def profile_physical(obj: CurveObjective, name, grid, best, numerics=None, maxit
             start = first                      # the upward walk starts again at the fit
         try:
             r = fit_physical(obj, start=_within_capacity(obj, {**start, name: grid[i]}, fixed, numerics, name),
-                             fixed=fixed, numerics=numerics, maxiter=maxiter, hold=(name,))
+                             fixed=fixed, numerics=numerics, maxiter=maxiter, hold=(name,), extra=extra)
         except ValueError as e:
             # beyond what the model can evaluate (check_capacity): no chi2 there
             out[i], fits[i] = float("nan"), None
