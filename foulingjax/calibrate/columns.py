@@ -8,14 +8,10 @@ import numpy as np
 
 from .datasets import Dataset
 
-#: conditions stated by the data's source (Li et al. 2004, Environ. Sci. Technol.; header of johnson_columns_li.csv)
-COLUMN_LENGTH = 0.20
-COLLECTOR_DIAMETER = 2 * 2.55e-4
-POROSITY = {"glass": 0.375, "quartz": 0.36}
-HAMAKER = {"glass": 7.17e-21, "quartz": 1.96e-20}
-PARTICLE_DENSITY = 1055.0
-VISCOSITY = 9.8e-4
-TEMPERATURE = 298.2
+#: conditions stated by the data's source (Li et al. 2004, Environ. Sci. Technol.; header of
+#: johnson_columns_li.csv), kept in one place: :mod:`foulingjax.column.curves`
+from ..column.curves import (COLLECTOR_DIAMETER, COLUMN_LENGTH, HAMAKER, PARTICLE_DENSITY, POROSITY,  # noqa: E402,F401
+                             TEMPERATURE, VISCOSITY)
 PLATEAU_PV = (1.5, 2.9)  # injection lasts 3 PV; the plateau window excludes the front
 
 

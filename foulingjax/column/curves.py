@@ -24,11 +24,18 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["ColumnCurves", "load_curves", "COLUMN_LENGTH", "COLUMN_DIAMETER", "SEGMENT_EDGES",
+__all__ = ["ColumnCurves", "load_curves", "COLUMN_LENGTH", "COLUMN_DIAMETER", "COLLECTOR_DIAMETER", "POROSITY",
+           "HAMAKER", "PARTICLE_DENSITY", "VISCOSITY", "TEMPERATURE", "SEGMENT_EDGES",
            "LOG10_QUANTIFICATION_LIMIT", "zeta_model", "peaked"]
 
 COLUMN_LENGTH = 0.20          # m
 COLUMN_DIAMETER = 0.0381      # m (1.5 inch)
+COLLECTOR_DIAMETER = 510e-6   # m
+POROSITY = {"glass": 0.375, "quartz": 0.36}
+HAMAKER = {"glass": 7.17e-21, "quartz": 1.96e-20}      # J, latex-water-collector
+PARTICLE_DENSITY = 1055.0     # kg/m^3, latex
+VISCOSITY = 9.8e-4            # Pa s
+TEMPERATURE = 298.2           # K
 COLUMN_AREA = math.pi * (0.5 * COLUMN_DIAMETER) ** 2
 SEGMENT_EDGES = np.linspace(0.0, 1.0, 11)       # ten 2-cm segments, in column lengths
 SEGMENT_MIDS_M = 0.5 * (SEGMENT_EDGES[1:] + SEGMENT_EDGES[:-1]) * COLUMN_LENGTH

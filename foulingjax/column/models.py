@@ -106,18 +106,13 @@ from ..deposition import (log_attachment_efficiency_rough, log_secondary_minimum
                           tufenkji_elimelech_eta0)
 from ..interactions.dlvo import DLVOModel, DLVOParams, find_barrier
 from ..roughness import Roughness, make_draws, mean_asperity_count
-from .curves import COLUMN_LENGTH, zeta_model
+from .curves import (COLLECTOR_DIAMETER, COLUMN_LENGTH, HAMAKER, PARTICLE_DENSITY, POROSITY, TEMPERATURE,  # noqa: F401
+                     VISCOSITY, zeta_model)
 from .solver import ColumnSystem
 
 __all__ = ["STRUCTURES", "PHYSICAL_PARAMETERS", "OPTIONAL_PARAMETERS", "PHYSICAL_RETAINED", "PHYSICAL_STATES", "PhysicalNumerics", "structure_systems", "physical_systems", "physical_systems_batch", "class_rates_many", "ColumnConditions",
            "conditions_of", "POROSITY", "HAMAKER"]
 
-POROSITY = {"glass": 0.375, "quartz": 0.36}
-HAMAKER = {"glass": 7.17e-21, "quartz": 1.96e-20}
-COLLECTOR_DIAMETER = 510e-6
-PARTICLE_DENSITY = 1055.0
-VISCOSITY = 9.8e-4
-TEMPERATURE = 298.2
 BRADFORD_BETA = 0.432
 
 # name: (start, lower, upper) in 1/PV (rates) or C0 units (s_max); log-transformed

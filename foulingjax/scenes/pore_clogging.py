@@ -663,7 +663,7 @@ def stokes_pore(s: PoreScene, cell=None):
 
 
 @lru_cache(maxsize=4)
-def _stokes_channel(length, width, depth, pore_width, pore_start, pore_length, h):
+def _stokes_channel(length, width, depth, pore_width, pore_start, pore_length, cell):
     from ..dem.stokes import StokesChannel
 
     x0, x1, half = pore_start, pore_start + pore_length, 0.5 * pore_width
@@ -671,7 +671,7 @@ def _stokes_channel(length, width, depth, pore_width, pore_start, pore_length, h
     def solid(x, y):
         return (x >= x0) & (x <= x1) & (np.abs(np.mod(y, width) - 0.5 * width) >= half)
 
-    shape = tuple(max(8, int(round(L / h))) for L in (length, width, depth))
+    shape = tuple(max(8, int(round(L / cell))) for L in (length, width, depth))
     return StokesChannel(shape, (length, width, depth), solid)
 
 
