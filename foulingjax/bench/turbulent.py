@@ -49,7 +49,7 @@ class _NumpyStep:
 
     def __init__(self, p: wt.WallTransport, dtype):
         from ..transport.channel_flow import FlowPoint, _uniform_table, channel_statistics
-        from ..transport.exponential import exponential_table
+        from ..transport.exponential import exponential_table, packed_coefficients
 
         self.p = p
         self.dtype = dtype
@@ -63,7 +63,7 @@ class _NumpyStep:
         self.horizontal = np.ascontiguousarray(self.packed[:, [PACKED.index(k) for k in wt._HORIZONTAL]])
         # the wall-normal T* of the Guingo-Minier model is t_lag or infinite: two rows
         self.row_frozen = self.packed[0]
-        self.row_lag = np.asarray(wt._row(t, p.dt_plus / wt.GM.t_lag), dtype)
+        self.row_lag = np.asarray(packed_coefficients(t, np.float64(p.dt_plus / wt.GM.t_lag)), dtype)
         self.br = wt._brownian_cov(p)
 
     def flow(self, y):

@@ -456,20 +456,12 @@ def candidate_indices(u, n, k=_N_CANDIDATES):
 _HORIZONTAL = ("phi_pp", "phi_ps", "phi_ss", "m_pp", "m_sp", "m_ss")
 
 
-def _row(table: ExponentialTable, dt_over_T: float):
-    """The :data:`PACKED` entries at one value of dt / T, interpolated as
-    :func:`packed_coefficients` does (a constant of the compiled step)."""
-    u = min(max((float(np.log(max(dt_over_T, 1e-300))) - table.s0) / table.ds, 0.0), table.packed.shape[0] - 1.000001)
-    i = int(np.floor(u))
-    w = float(u - i)
-    return table.packed[i] * (1.0 - w) + table.packed[i + 1] * w
-
-
 def step(noise, state: WallState, p: WallTransport, stats: ChannelStatistics, table: ExponentialTable | None,
          alpha=1.0):
     """One step of the ensemble with the random numbers ``noise`` (:func:`draw_noise`:
-    a tuple of 12 normal arrays (n,) and the uniforms (n, 4)). Returns (new state, deposited amount (n,), arrivals (n,) bool). ``alpha``: deposition
-    probability per arrival (``wall="attach"``; array (n,) or scalar)."""
+    a tuple of 12 normal arrays (n,) and the uniforms (n, 4)). Returns (new state,
+    deposited amount (n,), arrivals (n,) bool). ``alpha``: deposition probability per
+    arrival (``wall="attach"``; array (n,) or scalar)."""
     z, uni = noise
     dt = p.dt_plus
     n = state.y.shape[0]
@@ -496,7 +488,8 @@ def step(noise, state: WallState, p: WallTransport, stats: ChannelStatistics, ta
         # wall-normal: the full (x, U_p, U_s) factor, noise z[1], z[4], z[6]
         if p.fluid == "guingo-minier":
             # T* is t_lag or infinite (a structure): two rows of the table, no lookup
-            c = jnp.where(_frozen(state.phase)[:, None], table.packed[0], _row(table, dt / GM.t_lag)[None, :])
+            lag = packed_coefficients(table, jnp.asarray(dt / GM.t_lag, table.packed.dtype))
+            c = jnp.where(_frozen(state.phase)[:, None], table.packed[0], lag[None, :])
         else:
             c = packed_coefficients(table, x[:, 1])
         col = {name: c[:, j] for j, name in enumerate(PACKED)}
