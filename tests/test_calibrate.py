@@ -82,7 +82,7 @@ def _rosen(v):
     return jnp.stack([10 * (v["y"] - v["x"] ** 2), 1 - v["x"]])
 
 
-@pytest.mark.parametrize("method", ["lbfgs", "adam"])
+@pytest.mark.parametrize("method", ["lbfgs", "lm", "adam"])
 def test_optimisers_on_parabola_and_rosenbrock(method):
     ps = ParameterSet([Parameter("x", -1.2), Parameter("y", 1.0)])
     res = fit(lambda v: jnp.stack([v["x"] - 3.0, 2 * (v["y"] + 1.0)]), ps, method=method,
@@ -90,15 +90,41 @@ def test_optimisers_on_parabola_and_rosenbrock(method):
     np.testing.assert_allclose([res.values["x"], res.values["y"]], [3.0, -1.0], atol=1e-4)
     assert res.converged
     res = fit(_rosen, ps, method=method, maxiter=20000 if method == "adam" else 500, learning_rate=0.02)
-    tol = 1e-6 if method == "lbfgs" else 2e-2
+    tol = 2e-2 if method == "adam" else 1e-6
     np.testing.assert_allclose([res.values["x"], res.values["y"]], [1.0, 1.0], atol=tol)
     assert res.n_evaluations >= res.iterations > 0
 
 
-def test_non_convergence_is_reported():
+@pytest.mark.parametrize("method", ["lbfgs", "lm"])
+def test_non_convergence_is_reported(method):
     ps = ParameterSet([Parameter("x", -1.2), Parameter("y", 1.0)])
-    res = fit(_rosen, ps, method="lbfgs", maxiter=3)
+    res = fit(_rosen, ps, method=method, maxiter=3)
     assert not res.converged and "not converged" in res.message
+
+
+def test_levenberg_marquardt_reaches_the_minpack_optimum():
+    # a bounded (log-transformed) exponential fit with a residual that is not zero at the
+    # optimum; MINPACK's Levenberg-Marquardt (scipy) on the same residuals in z is the
+    # independent reference
+    from scipy.optimize import least_squares
+
+    x = jnp.linspace(0.0, 3.0, 30)
+    y = 1.7 * jnp.exp(-0.8 * x) + 0.3 + 0.05 * jnp.sin(7 * x)
+
+    def rfn(v):
+        return (v["a"] * jnp.exp(-v["b"] * x) + v["c"] - y) / 0.01
+
+    ps = ParameterSet([Parameter("a", 0.5, 0.01, 10.0, "log"), Parameter("b", 3.0, 0.01, 10.0, "log"),
+                       Parameter("c", 0.0)])
+    lm = fit(rfn, ps, method="lm", maxiter=200, gtol=1e-10)
+    lb = fit(rfn, ps, method="lbfgs", maxiter=500, gtol=1e-10)
+    ref = least_squares(lambda z: np.asarray(rfn(ps.unpack(jnp.asarray(z)))), np.asarray(ps.z0()),
+                        method="lm", xtol=1e-15, ftol=1e-15, gtol=1e-15)
+    want = ps.unpack(jnp.asarray(ref.x))
+    for k in ("a", "b", "c"):
+        assert lm.values[k] == pytest.approx(float(want[k]), rel=1e-7, abs=1e-9)
+        assert lb.values[k] == pytest.approx(float(want[k]), rel=1e-5, abs=1e-7)
+    assert lm.converged and lm.chi2 == pytest.approx(2 * ref.cost, rel=1e-10)
 
 
 def test_multistart_finds_global_minimum():
@@ -220,7 +246,8 @@ def test_normalized_sensitivities_match_finite_differences():
     np.testing.assert_allclose(S2, S, rtol=1e-12)
 
 
-def test_interrupted_fit_resumes_to_the_same_result(tmp_path):
+@pytest.mark.parametrize("method", ["lbfgs", "lm"])
+def test_interrupted_fit_resumes_to_the_same_result(tmp_path, method):
     """A fit stopped after 3 checkpointed iterations and resumed from its HDF5 checkpoint
     ends at the same parameters as an uninterrupted fit (the optax state is restored)."""
     import jax.numpy as jnp
@@ -236,34 +263,36 @@ def test_interrupted_fit_resumes_to_the_same_result(tmp_path):
         return (v["a"] * jnp.exp(-v["b"] * x) - y) / 0.01
 
     pset = ParameterSet([Parameter("a", 1.0, 0.1, 10.0, "log"), Parameter("b", 2.0, 0.01, 5.0, "log")])
-    ref = fit(rfn, pset, maxiter=40, gtol=1e-12)
+    ref = fit(rfn, pset, maxiter=40, gtol=1e-12, method=method)
     ck = Checkpoint(tmp_path / "ck.h5")
     ck._stop_after = 3
     with pytest.raises(KeyboardInterrupt):
-        fit(rfn, pset, maxiter=40, gtol=1e-12, checkpoint=ck)
-    resumed = fit(rfn, pset, maxiter=40, gtol=1e-12, checkpoint=Checkpoint(tmp_path / "ck.h5"))
+        fit(rfn, pset, maxiter=40, gtol=1e-12, checkpoint=ck, method=method)
+    resumed = fit(rfn, pset, maxiter=40, gtol=1e-12, checkpoint=Checkpoint(tmp_path / "ck.h5"), method=method)
     for k in ("a", "b"):
         assert resumed.values[k] == pytest.approx(ref.values[k], rel=1e-12)
     assert resumed.chi2 == pytest.approx(ref.chi2, rel=1e-12)
     # a finished fit is taken from the checkpoint as it is
-    again = fit(rfn, pset, maxiter=40, gtol=1e-12, checkpoint=Checkpoint(tmp_path / "ck.h5"))
+    again = fit(rfn, pset, maxiter=40, gtol=1e-12, checkpoint=Checkpoint(tmp_path / "ck.h5"), method=method)
     assert again.values == resumed.values
 
 
-def test_parameter_pinned_at_bound_is_reported_converged():
+@pytest.mark.parametrize("method", ["lbfgs", "lm"])
+def test_parameter_pinned_at_bound_is_reported_converged(method):
     # y = a x with the truth a = 2 outside the bounds (0, 1): the optimum is the bound;
     # the projected gradient (component pushing outward removed) meets the tolerance,
     # the plain gradient (d chi2/dz -> 0 only as z -> inf) would not
     x = jnp.linspace(0.1, 1.0, 10)
     y = 2.0 * x
     ps = ParameterSet([Parameter("a", 0.5, 0.0, 1.0, "bounded"), Parameter("c", 0.3)])
-    res = fit(lambda v: jnp.concatenate([(v["a"] * x - y) / 0.1, jnp.atleast_1d(v["c"] - 1.0)]), ps, maxiter=300)
+    res = fit(lambda v: jnp.concatenate([(v["a"] * x - y) / 0.1, jnp.atleast_1d(v["c"] - 1.0)]), ps, maxiter=300,
+              method=method)
     assert res.converged, res.message
     assert res.at_bounds == ["a (upper)"] and "a (upper)" in res.message
     np.testing.assert_allclose(res.values["a"], 1.0, atol=1e-3)
     np.testing.assert_allclose(res.values["c"], 1.0, atol=1e-6)
     # an interior optimum reports no bound
-    res2 = fit(lambda v: jnp.stack([(v["a"] - 0.4) / 0.1, v["c"] - 1.0]), ps, maxiter=300)
+    res2 = fit(lambda v: jnp.stack([(v["a"] - 0.4) / 0.1, v["c"] - 1.0]), ps, maxiter=300, method=method)
     assert res2.converged and res2.at_bounds == []
     # profile interval of the pinned parameter: one-sided, from chi2(a) = (a - 2)^2 sum x^2 / 0.01
     # up to the bound: a_lo = 2 - sqrt(1 + 0.04 / sum x^2)

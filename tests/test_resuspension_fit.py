@@ -103,3 +103,23 @@ def test_predict_new_size_with_interval(synthetic, capsys):
     (d / "bad.csv").write_text("particle_diameter_um,u\n20,0.4\n")
     assert main(["predict", str(d / "fit.h5"), str(d / "bad.csv")]) == 2
     assert "line 2" in capsys.readouterr().err
+
+
+def test_config_method_is_checked_and_used():
+    # the minimiser named in [numerics] is refused unless known, before anything compiles,
+    # and the one named runs the fit (the optimiser itself: tests/test_calibrate.py)
+    from pathlib import Path
+
+    from foulingjax.calibrate.resuspension_fit import load_resuspension_problem, run_resuspension_fit
+
+    cfg = Path(__file__).resolve().parents[1] / "calibration" / "reeks_hall_10um_single.toml"
+    text = cfg.read_text().replace("grid_points = 40", 'grid_points = 12\nmethod = "newton"')
+    text = text.replace("realizations = 8", "realizations = 2").replace("reweighting_rounds = 3", "reweighting_rounds = 1")
+    with pytest.raises(ValueError, match="numerics.method must be 'lbfgs' or 'lm'; got 'newton'"):
+        load_resuspension_problem(cfg, text=text)
+    prob = load_resuspension_problem(cfg, text=text.replace('"newton"', '"lm"'))
+    assert prob.method == "lm"
+    start = float(np.sum(((prob.at_data(prob.pset.values())[0] - prob.frac) / prob.sigma(prob.pset.values())) ** 2))
+    res = run_resuspension_fit(prob, maxiter=200)[0]
+    assert res.method == "lm" and res.converged, res.message
+    assert res.chi2 < 0.5 * start

@@ -1,4 +1,5 @@
-"""Least-squares fits with optax (L-BFGS or Adam), multi-start, convergence report.
+"""Least-squares fits: L-BFGS (optax), Levenberg-Marquardt or Adam; multi-start,
+convergence report.
 
 A fit minimises chi2(z) = sum r_i(z)^2 + sum prior_j(z)^2 over the unconstrained
 parameters z (:class:`~foulingjax.calibrate.parameters.ParameterSet`), where the
@@ -95,10 +96,11 @@ class FitResult:
         n_free: number of free parameters.
         converged: whether the (projected) gradient met the tolerance.
         message: the convergence report.
-        n_evaluations: loss evaluations over all starts (line-search steps included).
+        n_evaluations: loss evaluations over all starts (line-search steps included;
+            Levenberg-Marquardt: every residual evaluation and every Jacobian).
         iterations: optimiser iterations over all starts.
         wall_time_s: wall time of the fit, s.
-        method: "lbfgs" or "adam".
+        method: "lbfgs", "lm" or "adam".
         starts: one dict per start: ``start`` (its values, None for the declared start),
             ``chi2``, ``converged``, ``message``.
         at_bounds: free parameters pinned at a bound at the optimum ("name (lower|upper)").
@@ -213,7 +215,7 @@ def _lbfgs_loop(opt, fval, fgrad, step, z0, data, maxiter, gtol, ckpt=None, star
     z = z0
     n_eval, it, gnorm, value = 0, 0, np.inf, np.inf
     it0 = 0
-    if ckpt is not None and (saved := ckpt.load(start)) is not None:
+    if ckpt is not None and (saved := ckpt.load(start)) is not None and "state" in saved:
         leaves, treedef = jax.tree_util.tree_flatten(state)
         got = [jnp.asarray(saved["state"][f"leaf{i:03d}"], dtype=jnp.asarray(l).dtype).reshape(jnp.shape(l))
                for i, l in enumerate(leaves)]
@@ -242,6 +244,70 @@ def _lbfgs_loop(opt, fval, fgrad, step, z0, data, maxiter, gtol, ckpt=None, star
     if pinned:
         msg += "; at a bound (the data pull further out): " + ", ".join(pinned)
     return z, value, conv, it, n_eval + 1, msg
+
+
+@functools.lru_cache(maxsize=64)
+def _lm_fns(residual_fn, params):
+    """Jitted z, data -> (residuals, Jacobian) of a fit, priors included, cached per
+    (residual function, parameter declaration) like :func:`_lbfgs_step`: one
+    compilation. The Jacobian is forward-mode, one tangent per free parameter, which for
+    a handful of parameters costs about as much as one reverse-mode gradient."""
+    pset = ParameterSet(list(params))
+
+    def r(z, data):
+        v = pset.unpack(z)
+        return jnp.concatenate([jnp.ravel(_call(residual_fn, v, data)), pset.prior_residuals(v)])
+
+    both = jax.jit(jax.jacfwd(lambda z, d: (r(z, d),) * 2, has_aux=True))
+    return lambda z, d: both(z, d)[::-1]
+
+
+#: initial Levenberg-Marquardt damping (relative to diag J^T J) of :func:`fit`: the first
+#: steps are short gradient-like steps, as L-BFGS's first line search is, and the damping
+#: falls 3x per accepted step towards Gauss-Newton. A nearly undamped first step (1e-2)
+#: crosses a ridge in the single-scale resuspension fit into the basin at the R_asp
+#: bound (chi2 2505 against the 2225 that L-BFGS and this damping reach)
+_LM_DAMPING = 10.0
+
+
+def _run_lm(residual_fn, pset, data, z0, maxiter, gtol, ckpt=None, start=0):
+    """Levenberg-Marquardt on chi2 = |r(z)|^2, priors included
+    (:func:`foulingjax.column.fit.levenberg_marquardt`, box trust region), with the
+    stopping rule of the L-BFGS loop: the projected gradient meets ``gtol`` (1 + chi2)
+    (or no damping lowers chi2 any more). Checkpointed after every ``ckpt.every``
+    accepted steps.
+
+    Returns:
+        (z, chi2, converged, iterations, evaluations, message); every trial step counts
+        one evaluation (it yields residuals and Jacobian together).
+    """
+    from ..column.fit import levenberg_marquardt
+
+    rj = _lm_fns(residual_fn, tuple(pset.parameters))
+    resume = ckpt.load(start) if ckpt is not None else None
+    if resume is not None and "lam" not in resume:  # a slot of another method: start afresh
+        resume = None
+
+    def save(state):
+        if state["iteration"] % ckpt.every == 0:
+            ckpt.save(start, **state)
+
+    def stop(z, grad, chi2):
+        return _projected_norm(grad, z, pset)[0] <= gtol * (1.0 + chi2)
+
+    z, chi2, it, n_eval, conv, J = levenberg_marquardt(
+        None, jnp.asarray(z0), maxiter=maxiter, lam0=_LM_DAMPING, compiled=lambda zz: rj(zz, data), resume=resume,
+        save=save if ckpt is not None else None, stop=stop)
+    r = np.asarray(rj(z, data)[0], float)
+    gnorm, pinned = _projected_norm(2.0 * np.asarray(J, float).T @ r, z, pset)
+    if not np.isfinite(chi2):
+        return z, chi2, False, it, n_eval, "loss became non-finite"
+    what = "|projected grad|" if pinned else "|grad|"
+    msg = (f"converged: {what} = {gnorm:.2e}" if conv else
+           f"not converged after {it} iterations: {what} = {gnorm:.2e} > {gtol:.1e} (1 + chi2)")
+    if pinned:
+        msg += "; at a bound (the data pull further out): " + ", ".join(pinned)
+    return z, chi2, conv, it, n_eval, msg
 
 
 def _run_adam(f, z0, maxiter, gtol, learning_rate, ftol):
@@ -286,10 +352,16 @@ def fit(residual_fn, pset: ParameterSet, method="lbfgs", maxiter=500, gtol=1e-8,
 
     ``residual_fn(values)`` or, with ``data``, ``residual_fn(values, data)``: passing the
     data as an argument (a pytree of arrays) lets repeated fits of the same model reuse
-    the compiled L-BFGS step. ``checkpoint`` (L-BFGS): a :class:`Checkpoint`; finished
-    starts are taken from it and an unfinished one continues from its saved state."""
-    if method not in ("lbfgs", "adam"):
-        raise ValueError(f"method must be 'lbfgs' or 'adam'; got {method!r}")
+    the compiled step. ``checkpoint`` (L-BFGS, Levenberg-Marquardt): a
+    :class:`Checkpoint`; finished starts are taken from it and an unfinished one
+    continues from its saved state.
+
+    ``method``: "lbfgs" (optax L-BFGS on chi2, reverse-mode gradients), "lm"
+    (Levenberg-Marquardt on the residuals, forward-mode Jacobian, one tangent per free
+    parameter; a second optimiser for the same objective, to check that a fit's
+    minimum does not depend on the path to it) or "adam"."""
+    if method not in ("lbfgs", "lm", "adam"):
+        raise ValueError(f"method must be 'lbfgs', 'lm' or 'adam'; got {method!r}")
     t0 = time.perf_counter()
     f = chi2_function(residual_fn, pset, data)
     # the residual count from shapes only (an eager evaluation of the model costs seconds)
@@ -303,9 +375,9 @@ def fit(residual_fn, pset: ParameterSet, method="lbfgs", maxiter=500, gtol=1e-8,
         if done is not None:
             z, val, conv, it, ne, msg = (jnp.asarray(done["z"]), float(done["chi2"]), bool(done["converged"]),
                                          int(done["iterations"]), int(done["n_eval"]), str(done["message"]))
-        elif method == "lbfgs":
-            z, val, conv, it, ne, msg = _run_lbfgs(residual_fn, pset, data, z0, maxiter, gtol,
-                                                   checkpoint, si)
+        elif method in ("lbfgs", "lm"):
+            run = _run_lbfgs if method == "lbfgs" else _run_lm
+            z, val, conv, it, ne, msg = run(residual_fn, pset, data, z0, maxiter, gtol, checkpoint, si)
             if checkpoint is not None:
                 checkpoint.save(f"{si}done", z=np.asarray(z), chi2=float(val), converged=int(conv),
                                 iterations=it, n_eval=ne, message=msg)
@@ -320,6 +392,9 @@ def fit(residual_fn, pset: ParameterSet, method="lbfgs", maxiter=500, gtol=1e-8,
     values = {k: float(v) for k, v in pset.unpack(z).items()}
     if method == "lbfgs":  # the compiled gradient of the L-BFGS step (cached), not a new compile
         gfin = _lbfgs_step(residual_fn, tuple(pset.parameters))[2](jnp.asarray(z), data)
+    elif method == "lm":  # grad chi2 = 2 J^T r from the compiled Jacobian
+        rr, JJ = _lm_fns(residual_fn, tuple(pset.parameters))(jnp.asarray(z), data)
+        gfin = 2.0 * (JJ.T @ rr)
     else:
         gfin = jax.jit(jax.grad(f))(jnp.asarray(z))
     pmask, pinned = pset.at_bounds(z, gfin)

@@ -65,6 +65,8 @@ class ResuspensionProblem:
         evaluator: the :class:`~foulingjax.scenes.resuspension.Evaluator` of the scene.
         grid_points: points of the log-spaced u* grid the model is evaluated on.
         rounds: reweighting rounds of the effective-variance fit.
+        method: the minimiser of each round, "lbfgs" or "lm" (Levenberg-Marquardt;
+            :func:`~foulingjax.calibrate.optimize.fit`).
     """
 
     name: str
@@ -82,6 +84,7 @@ class ResuspensionProblem:
     evaluator: object = None
     grid_points: int = 40
     rounds: int = 3
+    method: str = "lbfgs"
 
     def model(self, v, u, diameter, setup=None):
         """Expected fraction remaining from the evaluator.
@@ -163,6 +166,10 @@ def load_resuspension_problem(config_path, text=None) -> ResuspensionProblem:
         pars.append(parameter_from_spec(name, spec))
         scene_kw[name] = float(spec["value"])
         bounds[name] = (float(spec.get("lower", spec["value"])), float(spec.get("upper", spec["value"])))
+    num = cfg.get("numerics", {})
+    method = num.get("method", "lbfgs")
+    if method not in ("lbfgs", "lm"):
+        raise ValueError(f"numerics.method must be 'lbfgs' or 'lm'; got {method!r}")
     if "small_asperity_radius" not in cfg["parameters"]:
         scene_kw.setdefault("small_asperity_radius", None)
         scene_kw.setdefault("small_coverage", None)
@@ -179,8 +186,8 @@ def load_resuspension_problem(config_path, text=None) -> ResuspensionProblem:
         config_text=text, predict_diameters_um=pred_d,
         predict_u=np.geomspace(*pred.get("friction_velocity_range_m_s", [0.1, 10.0]),
                                int(pred.get("points", 40))),
-        evaluator=ev, grid_points=int(cfg.get("numerics", {}).get("grid_points", 40)),
-        rounds=int(cfg.get("numerics", {}).get("reweighting_rounds", 3)))
+        evaluator=ev, grid_points=int(num.get("grid_points", 40)),
+        rounds=int(num.get("reweighting_rounds", 3)), method=method)
 
 
 def make_residual_fn(problem: ResuspensionProblem):
@@ -202,9 +209,22 @@ def make_residual_fn(problem: ResuspensionProblem):
     return residual_fn
 
 
-def run_resuspension_fit(problem, maxiter=60, starts=1, method="lbfgs", checkpoint=None):
-    """``problem.rounds`` rounds of L-BFGS, the effective-variance weights updated from
-    the fitted model between rounds; Gauss-Newton intervals with the last weights."""
+def run_resuspension_fit(problem, maxiter=60, starts=1, method=None, checkpoint=None):
+    """``problem.rounds`` minimisations (L-BFGS or Levenberg-Marquardt), the
+    effective-variance weights updated from the fitted model between rounds;
+    Gauss-Newton intervals with the last weights.
+
+    Args:
+        problem: the :class:`ResuspensionProblem`.
+        maxiter: iterations per round and start.
+        starts: multi-start count of the first round (later rounds start from its best).
+        method: "lbfgs" or "lm" (None: the config's ``numerics.method``, default "lbfgs").
+        checkpoint: an optional :class:`~foulingjax.calibrate.optimize.Checkpoint` (``--resume``).
+
+    Returns:
+        (FitResult, Uncertainty).
+    """
+    method = problem.method if method is None else method
     import dataclasses
 
     from .optimize import fit

@@ -261,7 +261,7 @@ class CurveObjective:
 
 
 def levenberg_marquardt(res_fn, z0, maxiter=40, tol=1e-5, lam0=1e-2, progress=None, compiled=None, mask=None,
-                        max_step=2.0):
+                        max_step=2.0, resume=None, save=None, stop=None):
     """Minimise sum(res_fn(z)^2) by Levenberg-Marquardt with a forward-mode Jacobian.
 
     Converged when the undamped Gauss-Newton step predicts a further decrease of chi2
@@ -290,10 +290,21 @@ def levenberg_marquardt(res_fn, z0, maxiter=40, tol=1e-5, lam0=1e-2, progress=No
     clipping the components one by one, rather than scaling the whole step, keeps such a
     parameter from shrinking every other component's step to nothing).
 
+    ``save``: optional callback save(state) after each accepted step, ``state`` a dict
+    (``z``, ``lam``, ``iteration``, ``n_eval``, ``small``); ``resume``: such a dict to
+    continue from (an interrupted fit then reaches the uninterrupted result).
+
+    ``stop``: optional test stop(z, grad, chi2) -> bool (``grad`` = 2 J^T r, the gradient
+    of chi2 in z) that replaces the two relative-gain rules above: converged when it
+    returns True (e.g. a gradient tolerance with the components pinned at a bound left
+    out) or when no damping lowers chi2 any more.
+
     Raises:
         ValueError: if the residuals are not finite at ``z0`` (no step could be judged
             against a NaN, and the fit would report its start as converged).
     """
+    if resume is not None:
+        z0, lam0 = resume["z"], float(resume["lam"])
     fj = None
     if compiled is None:
         f = jax.jit(res_fn)
@@ -315,6 +326,9 @@ def levenberg_marquardt(res_fn, z0, maxiter=40, tol=1e-5, lam0=1e-2, progress=No
         raise ValueError(f"the fit's residuals are not finite at the start values ({bad} of {r.size} residuals "
                          "are NaN or infinite); check the start values and the data")
     lam, n_eval, conv, it = lam0, 1, False, 0
+    it0, small = 0, 0
+    if resume is not None:
+        it0, n_eval, small = int(resume["iteration"]), int(resume["n_eval"]) + 1, int(resume["small"])
     J = jf(z) if J is None else J
     if idx.size == 0:
         return z, chi2, 0, n_eval, True, J
@@ -325,12 +339,15 @@ def levenberg_marquardt(res_fn, z0, maxiter=40, tol=1e-5, lam0=1e-2, progress=No
         gn = np.asarray(g)
         return float(gn @ np.linalg.pinv(Jn.T @ Jn, rcond=1e-12) @ gn)
 
-    small = 0
-    for it in range(1, maxiter + 1):
+    for it in range(it0 + 1, maxiter + 1):
         Js = J[:, idx]
         g = Js.T @ r
         A = Js.T @ Js
-        if predicted(Js, g) < max(tol * chi2, 1e-12):
+        if stop is not None:
+            if stop(z, 2.0 * (J.T @ r), chi2):
+                conv, it = True, it - 1
+                break
+        elif predicted(Js, g) < max(tol * chi2, 1e-12):
             conv, it = True, it - 1
             break
         improved = finite = False
@@ -357,12 +374,15 @@ def levenberg_marquardt(res_fn, z0, maxiter=40, tol=1e-5, lam0=1e-2, progress=No
             progress(it, chi2)
         lam = max(lam / 3.0, 1e-9)
         J = jf(z) if Jn is None else Jn
-        if small >= 3:
+        if save is not None:
+            save(dict(z=np.asarray(z), lam=lam, iteration=it, n_eval=n_eval, small=small))
+        if small >= 3 and stop is None:
             conv = True
             break
     else:
         Js = J[:, idx]
-        conv = predicted(Js, Js.T @ r) < max(tol * chi2, 1e-12)
+        conv = (bool(stop(z, 2.0 * (J.T @ r), chi2)) if stop is not None else
+                predicted(Js, Js.T @ r) < max(tol * chi2, 1e-12))
     return z, chi2, it, n_eval, conv, J
 
 
