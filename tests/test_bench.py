@@ -99,6 +99,28 @@ def test_calibration_bench_times_the_right_curve_gradient(tmp_path):
     assert r["curve_grad_fd_max_rel_error"] < 1e-4
 
 
+@pytest.mark.slow
+def test_calibration_bench_times_the_right_resuspension_gradient(tmp_path):
+    # the bimodal resuspension loss on a coarser sample (2 realisations, 12 grid points);
+    # its two compilations take most of a minute (slow set)
+    from pathlib import Path
+
+    from foulingjax.bench.calibration import default_resuspension_config, resuspension_loss_bench
+
+    root = Path(__file__).resolve().parents[1]
+    assert default_resuspension_config() == root / "calibration" / "reeks_hall_10um.toml"
+    text = (root / "calibration" / "reeks_hall_10um.toml").read_text()
+    text = text.replace('file = "data/', f'file = "{root}/calibration/data/')
+    text = text.replace("realizations = 8", "realizations = 2").replace("grid_points = 40", "grid_points = 12")
+    (tmp_path / "rh.toml").write_text(text)
+    r = resuspension_loss_bench(tmp_path / "rh.toml", repeat=1)
+    for key in ("resuspension_loss_s", "resuspension_value_and_grad_s", "resuspension_grad_over_forward"):
+        assert np.isfinite(r[key]) and r[key] > 0
+    assert r["resuspension_n_parameters"] == 4
+    # the timed gradient is the loss's gradient (central finite differences)
+    assert r["resuspension_grad_fd_max_rel_error"] < 1e-4
+
+
 def test_bench_dem_contract_and_lammps_agreement():
     """`foulingjax bench dem` records (its JSON keys are a stable interface); where LAMMPS is
     installed, the same scene from the same initial state ends with the same kinetic

@@ -14,6 +14,13 @@ Two losses:
   priors, six parameters, rough-surface attachment with the Poisson count marginalised
   exactly plus secondary-minimum retention.
 
+With ``resuspension=True`` (``--resuspension``), a third (keys ``resuspension_*``): the
+first-round chi2 of ``calibration/reeks_hall_10um.toml`` (bimodal roughness, the Rock'n'Roll
+rate on the rough-surface adhesion, both Poisson counts marginalised; effective-variance
+weights of the start), at its start values, and its reverse-mode gradient in the
+unconstrained vector of the four roughness parameters: the cost of one iteration of the
+bimodal resuspension fit.
+
 Each gradient is also checked against central finite differences of the same compiled
 loss, so the timed function is the right one.
 """
@@ -92,7 +99,50 @@ def curve_loss_bench(repeat=3, config=None):
             "curve_grad_fd_max_rel_error": _fd_error(loss, grad, z, h=1e-4)}
 
 
-def run_calibration_bench(repeat=3, demo_fit=True, config=None, curve_config=None, curves=True):
+def default_resuspension_config():
+    """``calibration/reeks_hall_10um.toml`` of the source tree (the resuspension data are
+    not packaged); a ValueError when the package is installed without it."""
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[2] / "calibration" / "reeks_hall_10um.toml"
+    if not path.exists():
+        raise ValueError(f"--resuspension needs calibration/reeks_hall_10um.toml of the source tree; "
+                         f"not found at {path}")
+    return path
+
+
+def resuspension_loss_bench(config, repeat=3):
+    """The first-round chi2 of a resuspension fit config (weights of its start values)
+    and its reverse-mode gradient in the unconstrained vector of the free parameters, at
+    the start. Returns a dict of ``resuspension_*`` keys."""
+    from ..calibrate.optimize import chi2_function
+    from ..calibrate.resuspension_fit import load_resuspension_problem, make_residual_fn
+
+    problem = load_resuspension_problem(config)
+    pset = problem.pset
+    z = jnp.asarray(pset.z0())
+    sigma = problem.sigma({k: jnp.asarray(x) for k, x in pset.values().items()})
+    data = (sigma, problem.evaluator.setup)
+    rfn = make_residual_fn(problem)
+    loss = jax.jit(lambda zz, d: chi2_function(rfn, pset, d)(zz))
+    vg = jax.jit(jax.value_and_grad(lambda zz, d: chi2_function(rfn, pset, d)(zz)))
+    t0 = time.perf_counter()
+    jax.block_until_ready(loss(z, data))
+    c_loss = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    jax.block_until_ready(vg(z, data))
+    c_grad = time.perf_counter() - t0
+    lt, gt, ratio, spread = _interleaved(lambda: loss(z, data), lambda: vg(z, data), repeat)
+    return {"resuspension_loss_s": lt, "resuspension_value_and_grad_s": gt,
+            "resuspension_grad_over_forward": ratio, "resuspension_grad_over_forward_spread": spread,
+            "resuspension_compile_loss_s": c_loss, "resuspension_compile_grad_s": c_grad,
+            "resuspension_n_parameters": int(z.size), "resuspension_config": str(config),
+            "resuspension_grad_fd_max_rel_error": _fd_error(lambda zz: loss(zz, data),
+                                                            lambda zz: vg(zz, data)[1], z, h=1e-4)}
+
+
+def run_calibration_bench(repeat=3, demo_fit=True, config=None, curve_config=None, curves=True,
+                          resuspension=False, resuspension_config=None):
     """Times of the losses and their gradients (medians of ``repeat`` interleaved
     runs), the gradients' checks against central differences, and with ``demo_fit`` the
     wall time of the demo fit (``foulingjax fit --demo``: compilation, fit and profiles).
@@ -105,10 +155,14 @@ def run_calibration_bench(repeat=3, demo_fit=True, config=None, curve_config=Non
         curve_config: another column-curve config for the curve loss (default: the
             demo's).
         curves: time the column-curve loss too.
+        resuspension: time the resuspension loss too (module docstring).
+        resuspension_config: the resuspension config (default
+            ``calibration/reeks_hall_10um.toml`` of the source tree).
 
     Returns:
         dict: ``loss_s``, ``grad_s``, ``grad_over_forward`` (and its spread), the
-        ``curve_*`` keys, ``demo_fit_*`` keys, dtype, backend and machine.
+        ``curve_*`` keys, the ``resuspension_*`` keys with ``resuspension``,
+        ``demo_fit_*`` keys, dtype, backend and machine.
     """
     from importlib.resources import files
 
@@ -137,6 +191,8 @@ def run_calibration_bench(repeat=3, demo_fit=True, config=None, curve_config=Non
            "machine": f"{platform.machine()} {platform.processor() or ''} {jax.devices()[0].device_kind}".strip()}
     if curves:
         out.update(curve_loss_bench(repeat, curve_config))
+    if resuspension:
+        out.update(resuspension_loss_bench(resuspension_config or default_resuspension_config(), repeat))
     if demo_fit:
         import tomllib
 

@@ -35,7 +35,7 @@ def cmd_bench_calibration(a):
     _jax(False)
     from ..bench.calibration import run_calibration_bench
 
-    res = run_calibration_bench(repeat=a.repeat, demo_fit=not a.no_demo_fit)
+    res = run_calibration_bench(repeat=a.repeat, demo_fit=not a.no_demo_fit, resuspension=a.resuspension)
     if a.json:
         print(json.dumps(_strict_json(res)))
     else:

@@ -85,6 +85,9 @@ def build_parser():
                                      "in one process.")
     bc.add_argument("--repeat", type=int, default=3, help="timed repetitions, interleaved, median taken (default 3)")
     bc.add_argument("--no-demo-fit", action="store_true", help="skip the demo fit (loss/gradient only)")
+    bc.add_argument("--resuspension", action="store_true",
+                    help="also time the first-round loss of the bimodal resuspension fit "
+                         "(calibration/reeks_hall_10um.toml) and its gradient (resuspension_* keys)")
     bc.add_argument("--json", action="store_true", help="print one JSON object")
     bc.set_defaults(func=cmd_bench_calibration)
     bco = bsub.add_parser("column", help="column solvers: work-precision chart and stability map",
