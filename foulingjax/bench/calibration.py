@@ -48,6 +48,16 @@ def _interleaved(f, g, repeat):
     return float(np.median(tf)), float(np.median(tg)), float(np.median(r)), [float(r.min()), float(r.max())]
 
 
+def _first_calls(f, g):
+    """Wall times of the first calls of f and of g (their compilations), s."""
+    out = []
+    for fn in (f, g):
+        t0 = time.perf_counter()
+        jax.block_until_ready(fn())
+        out.append(time.perf_counter() - t0)
+    return tuple(out)
+
+
 def _fd_error(loss, grad, z, h=1e-5):
     g = np.asarray(grad(z))
     fd = np.array([(float(loss(z.at[i].add(h))) - float(loss(z.at[i].add(-h)))) / (2 * h) for i in range(z.size)])
@@ -86,12 +96,7 @@ def curve_loss_bench(repeat=3, config=None):
 
     loss, grad = jax.jit(chi2), jax.jit(jax.grad(chi2))
     z = jnp.asarray(tr.to_z({k: CURVE_BENCH_POINT.get(k, start.get(k, PHYSICAL_PARAMETERS[k][0])) for k in free}))
-    t0 = time.perf_counter()
-    jax.block_until_ready(loss(z))
-    c_loss = time.perf_counter() - t0
-    t0 = time.perf_counter()
-    jax.block_until_ready(grad(z))
-    c_grad = time.perf_counter() - t0
+    c_loss, c_grad = _first_calls(lambda: loss(z), lambda: grad(z))
     lt, gt, ratio, spread = _interleaved(lambda: loss(z), lambda: grad(z), repeat)
     return {"curve_loss_s": lt, "curve_grad_s": gt, "curve_grad_over_forward": ratio,
             "curve_grad_over_forward_spread": spread, "curve_compile_loss_s": c_loss, "curve_compile_grad_s": c_grad,
@@ -126,12 +131,7 @@ def resuspension_loss_bench(config, repeat=3):
     rfn = make_residual_fn(problem)
     loss = jax.jit(lambda zz, d: chi2_function(rfn, pset, d)(zz))
     vg = jax.jit(jax.value_and_grad(lambda zz, d: chi2_function(rfn, pset, d)(zz)))
-    t0 = time.perf_counter()
-    jax.block_until_ready(loss(z, data))
-    c_loss = time.perf_counter() - t0
-    t0 = time.perf_counter()
-    jax.block_until_ready(vg(z, data))
-    c_grad = time.perf_counter() - t0
+    c_loss, c_grad = _first_calls(lambda: loss(z, data), lambda: vg(z, data))
     lt, gt, ratio, spread = _interleaved(lambda: loss(z, data), lambda: vg(z, data), repeat)
     return {"resuspension_loss_s": lt, "resuspension_value_and_grad_s": gt,
             "resuspension_grad_over_forward": ratio, "resuspension_grad_over_forward_spread": spread,
@@ -176,12 +176,7 @@ def run_calibration_bench(repeat=3, demo_fit=True, config=None, curve_config=Non
     loss = jax.jit(lambda z, d: chi2_function(rfn, pset, d)(z))
     grad = jax.jit(jax.grad(lambda z, d: chi2_function(rfn, pset, d)(z)))
     z = jnp.asarray(pset.z0())
-    t0 = time.perf_counter()
-    jax.block_until_ready(loss(z, draws))
-    compile_loss = time.perf_counter() - t0
-    t0 = time.perf_counter()
-    jax.block_until_ready(grad(z, draws))
-    compile_grad = time.perf_counter() - t0
+    compile_loss, compile_grad = _first_calls(lambda: loss(z, draws), lambda: grad(z, draws))
     lt, gt, ratio, spread = _interleaved(lambda: loss(z, draws), lambda: grad(z, draws), repeat)
     out = {"loss_s": lt, "grad_s": gt, "grad_over_forward": ratio, "grad_over_forward_spread": spread,
            "compile_loss_s": compile_loss, "compile_grad_s": compile_grad,
