@@ -292,16 +292,25 @@ def _run_lm(residual_fn, pset, data, z0, maxiter, gtol, ckpt=None, start=0):
         if state["iteration"] % ckpt.every == 0:
             ckpt.save(start, **state)
 
+    last = {}
+
     def stop(z, grad, chi2):
+        last.update(z=np.asarray(z), grad=np.asarray(grad))
         return _projected_norm(grad, z, pset)[0] <= gtol * (1.0 + chi2)
 
     z, chi2, it, n_eval, conv, J = levenberg_marquardt(
         None, jnp.asarray(z0), maxiter=maxiter, lam0=_LM_DAMPING, compiled=lambda zz: rj(zz, data), resume=resume,
         save=save if ckpt is not None else None, stop=stop)
-    r = np.asarray(rj(z, data)[0], float)
-    gnorm, pinned = _projected_norm(2.0 * np.asarray(J, float).T @ r, z, pset)
     if not np.isfinite(chi2):
         return z, chi2, False, it, n_eval, "loss became non-finite"
+    # the gradient at the final z: the stopping test saw it last (every exit of the loop
+    # passes through it at the final iterate), else one more evaluation
+    if last and np.array_equal(last["z"], np.asarray(z)):
+        grad = last["grad"]
+    else:
+        r, J = rj(z, data)
+        grad = 2.0 * np.asarray(J, float).T @ np.asarray(r, float)
+    gnorm, pinned = _projected_norm(grad, z, pset)
     what = "|projected grad|" if pinned else "|grad|"
     msg = (f"converged: {what} = {gnorm:.2e}" if conv else
            f"not converged after {it} iterations: {what} = {gnorm:.2e} > {gtol:.1e} (1 + chi2)")
