@@ -169,6 +169,8 @@ def run_calibration_bench(repeat=3, demo_fit=True, config=None, curve_config=Non
     from ..calibrate.column_fit import load_column_problem, make_residual_fn
     from ..calibrate.optimize import chi2_function
 
+    if resuspension:  # a missing config is refused before anything compiles
+        resuspension_config = resuspension_config or default_resuspension_config()
     problem = load_column_problem(str(config or files("foulingjax") / "data" / "li_glass.toml"))
     pset = problem.pset
     n_window, _, draws = problem.window(pset.values())  # the window a fit starts with
@@ -187,7 +189,7 @@ def run_calibration_bench(repeat=3, demo_fit=True, config=None, curve_config=Non
     if curves:
         out.update(curve_loss_bench(repeat, curve_config))
     if resuspension:
-        out.update(resuspension_loss_bench(resuspension_config or default_resuspension_config(), repeat))
+        out.update(resuspension_loss_bench(resuspension_config, repeat))
     if demo_fit:
         import tomllib
 
