@@ -64,8 +64,9 @@ from jax import lax
 
 from .constants import CONTACT_DISTANCE
 from .interactions.contact import jkr_equilibrium_radius
-from .interactions.vdw import vdw_hamaker_sphere_plate, vdw_hamaker_sphere_sphere
-from .roughness import Roughness, _contact_heights, _gap, _poisson_logpmf, count_window, poisson_expectation
+from .interactions.vdw import (_hamaker_sphere_sphere_dudh, vdw_force_feke_schowalter_sphere_plate,
+                              vdw_hamaker_sphere_plate, vdw_hamaker_sphere_sphere)
+from .roughness import Roughness, _contact_heights, _poisson_logpmf, count_window, poisson_expectation
 
 __all__ = [
     "AdhesionParams", "Asperities", "AdhesionDraws", "surface_energy_from_hamaker",
@@ -192,6 +193,26 @@ def _top2(c):
     return lax.top_k(c, 2)
 
 
+#: slot widths from which :func:`_by_slots` cuts
+SLOT_CUT_MIN = 512
+
+
+def _by_slots(fn, d: AdhesionDraws, k):
+    """fn(d, k) with the slot axis of d (..., K) cut to K/4 when k <= K/4 (K of at least
+    :data:`SLOT_CUT_MIN`). The slot width K is that of the largest count a fit's bounds
+    may reach; at the means a fit visits most counts are far below it, and their slots
+    beyond k are masked work. One ``lax.cond`` inside the sequential map over counts
+    (only the branch taken runs); each further branch is compiled once more, which is
+    why there is one cut and not a ladder (on the bimodal resuspension fit, ladders of
+    three and four cuts saved at most 6 % more per evaluation at 1.3-1.7 times the
+    compilation)."""
+    K = d.u.shape[-1]
+    cut = K // 4
+    if K < SLOT_CUT_MIN:  # narrow windows: the saving does not repay the second compilation
+        return fn(d, k)
+    return lax.cond(k <= cut, lambda d, k: fn(AdhesionDraws(*(x[..., :cut] for x in d)), k), fn, d, k)
+
+
 class Contact(NamedTuple):
     """Adhesion of one contact (one surface realisation), from :func:`rough_contact`,
     :func:`bimodal_contact` or, as arrays over realisations, :func:`sample_adhesion`.
@@ -238,24 +259,33 @@ def _first_contacts(R, asp, draws, count, cutoff, z0):
     return _Contacts(rho, r_i, mask, c1, i1, c1 > z0, arm)
 
 
+def _asperity_energy_force(R, A, rho, r_i, mask, h):
+    """Van der Waals energy U(h) of the asperities in ``mask`` (sphere-sphere, Hamaker)
+    and dU/dh in closed form (:func:`~foulingjax.interactions.vdw.vdw_force_hamaker_sphere_sphere`
+    times dgap/dh = (R + h)/d), not an automatic derivative: a fit differentiates this
+    force once more, and the nested automatic derivative over every slot of every draw
+    made the bimodal resuspension fit's value and gradient 1.5 times slower."""
+    d = jnp.sqrt(rho**2 + (R + h) ** 2)
+    gap = (rho**2 + h * (h + 2.0 * R)) / (d + R) - r_i  # roughness._gap, sharing d
+    live = mask & (gap > _TINY)  # vdw's clamp: flat (no force) below its floor
+    gap = jnp.where(live, gap, 1.0)  # no NaN leak from empty slots
+    dudh = _hamaker_sphere_sphere_dudh(gap, R, r_i, A) * (R + h) / d
+    u = vdw_hamaker_sphere_sphere(gap, R, r_i, A, _TINY)
+    return jnp.sum(jnp.where(live, u, 0.0)), jnp.sum(jnp.where(live, dudh, 0.0))
+
+
 def _noncontact_force(p, large, g: _Contacts, h, with_energy=False):
     """dU/dh of the large-scale elements the sphere does not touch, at height h (the
     plate counts when the sphere rests on a large asperity); with ``with_energy`` also
-    their energy U(h)."""
-    R = p.radius
+    their energy U(h). Closed-form derivative (:func:`_asperity_energy_force`)."""
+    R, A = p.radius, p.hamaker
     not_contact = g.mask & (jnp.arange(g.mask.shape[-1]) != jnp.where(g.on, g.i1, -1))
-
-    def u_nc(h):
-        gap = jnp.where(not_contact, _gap(R, g.rho, g.r_i, h), 1.0)  # no NaN leak
-        u = jnp.sum(jnp.where(not_contact,
-                              vdw_hamaker_sphere_sphere(gap, R, g.r_i, p.hamaker, _TINY), 0.0))
-        up = vdw_hamaker_sphere_plate(h, R, p.hamaker, _TINY)
-        return u + jnp.where(g.on, (1.0 - large.coverage) * up, 0.0)
-
-    if with_energy:
-        u, f = jax.value_and_grad(u_nc)(h)
-        return f, u
-    return jax.grad(u_nc)(h)
+    u, f = _asperity_energy_force(R, A, g.rho, g.r_i, not_contact, h)
+    on = (1.0 - large.coverage) * jnp.where(g.on, 1.0, 0.0)
+    f = f - on * vdw_force_feke_schowalter_sphere_plate(h, R, A, _TINY)
+    if not with_energy:
+        return f
+    return f, u + on * vdw_hamaker_sphere_plate(h, R, A, _TINY)
 
 
 def rough_contact(p: AdhesionParams, asp: Asperities, draws: AdhesionDraws, count,
@@ -272,14 +302,9 @@ def rough_contact(p: AdhesionParams, asp: Asperities, draws: AdhesionDraws, coun
     on_asp = g.on
     h_c = jnp.where(on_asp, g.c1, z0)
 
-    def u_asp(h):
-        # every gap is >= z0 at h >= h_c up to rounding; no clamp (a max() would
-        # zero the force of the contacting asperity when rounding puts it below z0)
-        gap = jnp.where(g.mask, _gap(R, g.rho, g.r_i, h), 1.0)  # empty slots: no NaN leak
-        u = vdw_hamaker_sphere_sphere(gap, R, g.r_i, p.hamaker, _TINY)
-        return jnp.sum(jnp.where(g.mask, u, 0.0))
-
-    u_a, f_asp = jax.value_and_grad(u_asp)(h_c)
+    # every gap is >= z0 at h >= h_c up to rounding; no clamp at z0 (a max() would zero
+    # the force of the contacting asperity when rounding puts it below z0)
+    u_a, f_asp = _asperity_energy_force(R, p.hamaker, g.rho, g.r_i, g.mask, h_c)
     f_plate = _vdw_plate_force(h_c, R, p.hamaker)
     energy = -((1.0 - asp.coverage) * vdw_hamaker_sphere_plate(h_c, R, p.hamaker, _TINY) + u_a)
     if law != "hamaker":
@@ -397,9 +422,12 @@ def expected_adhesion(f, p: AdhesionParams, asp: Asperities, draws: AdhesionDraw
     R = p.radius if radius is None else radius
     lam = mean_count(R, asp, cutoff)
 
-    def per_count(d, k):
+    def per_count0(d, k):
         ct = jax.vmap(lambda dd: rough_contact(p, asp, dd, k, cutoff, law, R))(d)
         return jnp.mean(jax.vmap(f)(ct.force, ct.lever_arm), axis=0)
+
+    def per_count(d, k):
+        return _by_slots(per_count0, d, k)
 
     return poisson_expectation(per_count, lam, draws, k_lo, skip_below=skip_below)
 
@@ -423,10 +451,13 @@ def _small_scale_table(p, small, draws, k_lo, cutoff, law, radius, skip_below, w
     w = jnp.exp(_poisson_logpmf(ks.astype(jnp.result_type(lam, float)), lam))
     w = jnp.where(w >= skip_below, w, 0.0)
 
-    @jax.checkpoint  # reverse mode recomputes each count instead of storing it
-    def compute(d, k):
+    def contacts(d, k):
         ct = jax.vmap(lambda dd: rough_contact(p, small, dd, k, cutoff, law, radius))(d)
         return ct.force, ct.lever_arm, ct.height
+
+    @jax.checkpoint  # reverse mode recomputes each count instead of storing it
+    def compute(d, k):
+        return _by_slots(contacts, d, k)
 
     def per_k(args):
         d, k, wk = args
@@ -476,14 +507,16 @@ def expected_adhesion_bimodal(f, p: AdhesionParams, large: Asperities, small: As
             wb = wt.reshape(wt.shape + (1,) * (vals.ndim - 1))
             return jnp.sum(wb * vals, axis=0)
 
-        return jnp.where(g.on, combine(tabs[1]), combine(tabs[0]))
+        # the table is chosen before it is combined (a select of the two results would
+        # evaluate the non-contact force and f on both tables under vmap)
+        return combine(tuple(jnp.where(g.on, t1, t0) for t1, t0 in zip(tabs[1], tabs[0])))
 
     wL = jnp.where(wL >= skip_below, wL, 0.0)
     out = jax.eval_shape(lambda: f(jnp.ones((), wL.dtype), jnp.ones((), wL.dtype)))
 
     @jax.checkpoint
     def compute(d, k):
-        return jnp.mean(jax.vmap(lambda dd: large_one(dd, k))(d), axis=0)
+        return _by_slots(lambda dd, k: jnp.mean(jax.vmap(lambda x: large_one(x, k))(dd), axis=0), d, k)
 
     def per_k(args):  # large counts of negligible weight are skipped (lax.cond)
         d, k, wk = args

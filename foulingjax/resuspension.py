@@ -54,7 +54,7 @@ from typing import Any, NamedTuple
 import jax
 import jax.numpy as jnp
 from jax import lax
-from jax.scipy.special import log_ndtr
+from jax.scipy.special import erfc
 
 from .checks import validated
 
@@ -66,6 +66,38 @@ __all__ = [
 ]
 
 O_NEILL = 1.7009
+
+_ERFC_FLOOR = -37.0  # erfc(-x / sqrt 2) / 2 is a normal float64 number above this x
+
+
+def log_ndtr(x):
+    """log Phi(x) of the standard normal distribution, as
+    :func:`jax.scipy.special.log_ndtr` at about half its cost, to 1e-14 relative in
+    float64 below x = 8 (measured against 40-digit arithmetic from x = -60; more accurate
+    than jax's near its branch points at -20 and -37) and 2e-13 above, where
+    log Phi ~ -Phi(-x) < 1e-15 (the accuracy of erfc there). With the tail probability
+    c = erfc(|x|/sqrt 2)/2: log c for x < 0, log1p(-c) for x >= 0, one erfc in all; below
+    x = -37, where c is no longer a normal float64 number, the asymptotic series
+    -x^2/2 - ln(-x) - ln(2 pi)/2 + ln(1 - 1/x^2 + 3/x^4 - 15/x^6 + 105/x^8)
+    (Abramowitz & Stegun 26.2.12; next term 945/x^10 < 3e-13). In float32 c underflows
+    near x = -13 and the series is used below -12 (error 945/12^10, 2e-8). Above x = 37
+    (float32: 12) the value is log1p(-c(37)), -1e-300 (float32: -2e-33), and the
+    derivative 0, for true values closer still to 0. The
+    Rock'n'Roll rate evaluates it once per adhesion-table entry and friction velocity,
+    which makes it a large share of a resuspension fit's time."""
+    x = jnp.asarray(x)
+    lo = _ERFC_FLOOR if jnp.result_type(x, float) == jnp.float64 else -12.0
+    # selections by where, not clip/min (whose derivative at a tie is 1/2): c stays a
+    # normal number in both branches (no 0/0 in the derivative of the unused one)
+    xc = jnp.where(x >= lo, jnp.where(x <= -lo, x, -lo), lo)
+    neg = xc < 0.0
+    c = 0.5 * erfc(jnp.where(neg, -xc, xc) / math.sqrt(2.0))  # no |x|: its derivative at 0 is 0
+    direct = jnp.where(neg, jnp.log(c), jnp.log1p(-c))
+    xa = jnp.where(x < lo, x, lo)
+    q = 1.0 / xa**2
+    series = (-0.5 * xa**2 - jnp.log(-xa) - 0.5 * math.log(2.0 * math.pi)
+              + jnp.log1p(q * (-1.0 + q * (3.0 + q * (-15.0 + 105.0 * q)))))
+    return jnp.where(x >= lo, direct, series)
 
 
 

@@ -133,3 +133,70 @@ def test_gradient_of_expected_moment_matches_finite_differences():
         fd = (g(x + e) - g(x - e)) / (2 * h)
         assert float(grad[i]) == pytest.approx(float(fd), rel=2e-3)
     assert float(grad[1]) < 0  # more nanoscale asperities, less adhesion
+
+
+def test_closed_form_asperity_force_and_its_derivatives_equal_nested_automatic_derivatives():
+    # the closed-form force (and its energy), and the derivatives of that force, against
+    # nested reverse mode of the Hamaker sphere-sphere energy, in every input (height,
+    # in-plane distances, asperity radii, particle radius, Hamaker constant), one slot
+    # masked out
+    from foulingjax.adhesion import _asperity_energy_force
+    from foulingjax.interactions.vdw import vdw_hamaker_sphere_sphere
+    from foulingjax.roughness import _gap
+
+    R, A = 5e-6, 1e-19
+    r_i = jnp.array([20e-9, 1e-6, 5e-9, 0.3e-6])
+    rho = jnp.array([30e-9, 2.5e-6, 0.2e-6, 1.2e-6])
+    mask = jnp.array([True, True, False, True])
+    h = jnp.array([0.468e-6, 0.5e-6, 0.6e-6])  # nearest gaps 12 nm to 0.1 um
+    w = jnp.array([1.0, -0.7, 2.0])
+
+    def energy(hh, rho, r_i, R, A):
+        u = vdw_hamaker_sphere_sphere(_gap(R, rho, r_i, hh), R, r_i, A, 1e-15)
+        return jnp.sum(jnp.where(mask, u, 0.0))
+
+    def ref(hh, rho, r_i, R, A):
+        return jax.vmap(jax.grad(energy), (0, None, None, None, None))(hh, rho, r_i, R, A)
+
+    def new(hh, rho, r_i, R, A):
+        return jax.vmap(lambda x: _asperity_energy_force(R, A, rho, r_i, mask, x)[1])(hh)
+
+    ref, new = jax.jit(ref), jax.jit(new)
+    args = (h, rho, r_i, R, A)
+    u = jax.vmap(lambda x: _asperity_energy_force(R, A, rho, r_i, mask, x)[0])(h)
+    np.testing.assert_allclose(u, jax.vmap(lambda x: energy(x, rho, r_i, R, A))(h), rtol=1e-12)
+    np.testing.assert_allclose(new(*args), ref(*args), rtol=1e-10)
+    assert np.all(np.asarray(new(*args)) > 0)  # dU/dh > 0: attraction
+    gn = jax.jit(jax.grad(lambda *a: jnp.dot(w, new(*a)), argnums=(0, 1, 2, 3, 4)))(*args)
+    gr = jax.jit(jax.grad(lambda *a: jnp.dot(w, ref(*a)), argnums=(0, 1, 2, 3, 4)))(*args)
+    for a, b in zip(gn, gr):
+        np.testing.assert_allclose(a, b, rtol=1e-8, atol=1e-12 * float(jnp.max(jnp.abs(b))))
+    # forward mode as well
+    t = (jnp.ones(3) * 1e-10, jnp.ones(4) * 1e-8, jnp.ones(4) * 1e-9, 1e-7, 1e-21)
+    _, jn = jax.jvp(new, args, t)
+    _, jr = jax.jvp(ref, args, t)
+    np.testing.assert_allclose(jn, jr, rtol=1e-8)
+
+
+def test_slot_cut_changes_no_number(monkeypatch):
+    # counts that fit in a quarter of the slot width are evaluated on that quarter: the
+    # expectation and its gradient must equal the uncut evaluation to round-off, for a
+    # window whose counts fall on both sides of the cut
+    import foulingjax.adhesion as adh
+
+    asp0 = Asperities(13e-9, 0.045)
+    lam = float(mean_count(P.radius, asp0))
+    lo, hi = count_window(0.8 * lam, 1.2 * lam)
+    K = 4 * int(lam)  # the cut at K/4 = lam: about half the window's counts below it
+    assert K >= adh.SLOT_CUT_MIN and lo < K // 4 < hi
+    d = make_adhesion_draws(jax.random.PRNGKey(7), (hi + 1 - lo, 2, K))
+
+    def g(x):
+        return expected_adhesion(lambda F, a: jnp.log(F * a), P, Asperities(x[0], x[1]), d, lo)[0]
+
+    x = jnp.array([13e-9, 0.045])
+    cut = jax.jit(jax.value_and_grad(g))(x)
+    monkeypatch.setattr(adh, "SLOT_CUT_MIN", 10**9)
+    full = jax.jit(jax.value_and_grad(g))(x)
+    np.testing.assert_allclose(cut[0], full[0], rtol=1e-13)
+    np.testing.assert_allclose(cut[1], full[1], rtol=1e-10)

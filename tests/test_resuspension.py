@@ -66,6 +66,30 @@ def _ensemble(eta, n, u=0.5, a0=2e-8, heavy=1.0):
     return jnp.full(n, m), T, tr
 
 
+def test_log_ndtr_matches_scipy_in_value_and_derivative():
+    # log Phi against scipy's (an independent implementation), its derivative against
+    # phi/Phi, across the branch points (-37, 0) and far into both tails; float32 finite
+    # with finite derivatives everywhere, accurate to its precision where it is not 0
+    from scipy import special, stats
+
+    from foulingjax.resuspension import log_ndtr
+
+    x = np.concatenate([np.linspace(-60.0, 30.0, 9001), [-37.0, 0.0, -12.0, 12.0]])
+    ref = special.log_ndtr(x)
+    # (erfc of XLA: 2e-13 relative in the upper tail, where log Phi ~ -Phi(-x) < 1e-15)
+    np.testing.assert_allclose(log_ndtr(jnp.asarray(x)), ref, rtol=1e-12, atol=1e-300)
+    g = jax.vmap(jax.grad(log_ndtr))(jnp.asarray(x))
+    m = x < 35
+    np.testing.assert_allclose(np.asarray(g)[m], np.exp(stats.norm.logpdf(x) - ref)[m], rtol=1e-12)
+    x32 = jnp.asarray(np.linspace(-80.0, 45.0, 5001), jnp.float32)
+    v32 = log_ndtr(x32)
+    assert v32.dtype == jnp.float32 and bool(jnp.all(jnp.isfinite(v32)))
+    assert bool(jnp.all(jnp.isfinite(jax.vmap(jax.grad(log_ndtr))(x32))))
+    sel = np.asarray(x32) < 5
+    np.testing.assert_allclose(np.asarray(v32, np.float64)[sel], special.log_ndtr(np.asarray(x32, np.float64))[sel],
+                               rtol=1e-5)
+
+
 def test_dynamic_rolling_vs_quasi_static_vs_rock_n_roll():
     n = 2000
     u = 0.5

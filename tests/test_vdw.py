@@ -122,6 +122,32 @@ def test_feke_schowalter_forces_are_minus_dU_dh():
     assert np.all(V.vdw_force_feke_schowalter_sphere_plate(h, R, A) < 0)  # attractive
 
 
+@pytest.mark.parametrize("r2", [1e-9, 20e-9, 0.3e-6, 2.0 * R, 1e3 * R])
+def test_unequal_sphere_force_is_minus_dU_dh(r2):
+    # the closed form against reverse-mode differentiation of the energy from contact to
+    # gaps of the smaller radius (beyond, the energy's terms cancel and its derivative
+    # loses digits), and against the far-field law dU/dr = (32/3) A R1^3 R2^3 / r^7
+    # (U -> -(16/9) A R1^3 R2^3 / r^6, r = h + R1 + R2) at gaps far above both radii
+    h = jnp.geomspace(0.2e-9, min(R, r2), 30)
+    du = jax.vmap(jax.grad(V.vdw_hamaker_sphere_sphere), (0, None, None, None))(h, R, r2, A)
+    f = V.vdw_force_hamaker_sphere_sphere(h, R, r2, A)
+    np.testing.assert_allclose(f, -du, rtol=1e-9)
+    assert np.all(f < 0)  # attractive
+    r = jnp.geomspace(1e3, 1e5, 5) * (R + r2)
+    far = -(32.0 / 3.0) * A * R**3 * r2**3 / r**7
+    np.testing.assert_allclose(V.vdw_force_hamaker_sphere_sphere(r - R - r2, R, r2, A), far, rtol=1e-2)
+    h = jnp.geomspace(0.2e-9, 50e-6, 40)
+    # limits: equal radii (Feke-Schowalter), h << R (Derjaguin), R2 -> inf (sphere-plate)
+    np.testing.assert_allclose(V.vdw_force_hamaker_sphere_sphere(h, R, R, A),
+                               V.vdw_force_feke_schowalter_sphere_sphere(h, R, A), rtol=1e-12)
+    near = jnp.array([0.2e-9, 0.5e-9])
+    np.testing.assert_allclose(V.vdw_force_hamaker_sphere_sphere(near, R, r2, A),
+                               V.vdw_force_hamaker_derjaguin_sphere_sphere(near, R, r2, A),
+                               rtol=5 * float(near[-1]) / min(R, r2))
+    np.testing.assert_allclose(V.vdw_force_hamaker_sphere_sphere(h, R, 1e9 * R, A),
+                               V.vdw_force_feke_schowalter_sphere_plate(h, R, A), rtol=1e-6)
+
+
 def test_hosseini_tahmasebi_printed_force_form():
     h = jnp.array([1e-9, 10e-9])
     r1, r2 = 2e-6, 3e-6
@@ -148,6 +174,7 @@ def test_below_contact_is_flat_and_finite():
     lambda h: V.vdw_gregory_czarnecki_sphere_plate(h, R, A),
     lambda h: V.vdw_force_feke_schowalter_sphere_plate(h, R, A),
     lambda h: V.vdw_force_feke_schowalter_sphere_sphere(h, R, A),
+    lambda h: V.vdw_force_hamaker_sphere_sphere(h, R, 0.2e-6, A),
 ])
 def test_float32_matches_float64(fn):
     h64 = jnp.geomspace(0.2e-9, 0.4e-6, 50)

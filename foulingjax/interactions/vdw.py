@@ -49,6 +49,7 @@ __all__ = [
     "vdw_force_feke_schowalter_sphere_plate",
     "vdw_force_hamaker_as_printed",
     "vdw_force_hamaker_derjaguin_sphere_sphere",
+    "vdw_force_hamaker_sphere_sphere",
 ]
 
 
@@ -227,6 +228,34 @@ def vdw_force_feke_schowalter_sphere_plate(h, radius, hamaker, h_floor=CONTACT_D
     h = clamp_gap(h, h_floor)
     s = h / radius
     return (hamaker / (3.0 * radius)) * (-2.0 / (s * (s + 2.0)) ** 2)
+
+
+def _hamaker_sphere_sphere_dudh(h, radius1, radius2, hamaker):
+    # dU/dh of vdw_hamaker_sphere_sphere (h already clamped), in the closed form
+    # derived in vdw_force_hamaker_sphere_sphere's docstring
+    x = h / radius1
+    y = radius2 / radius1
+    tu = 1.0 / (x * (x + 2.0 + 2.0 * y)) / ((x + 2.0) * (x + 2.0 * y))  # 1/(p q)
+    return (32.0 / 3.0) * (hamaker / radius1) * y**3 * (x + 1.0 + y) * tu**2
+
+
+@validated(radius1="(0, inf]", radius2="(0, inf]", hamaker="(-inf, inf)", h_floor="(0, inf)")
+def vdw_force_hamaker_sphere_sphere(h, radius1, radius2, hamaker, h_floor=CONTACT_DISTANCE):
+    """Van der Waals force between two spheres of unequal radii, exactly -dU/dh of
+    :func:`vdw_hamaker_sphere_sphere` (Hamaker 1937) in closed form:
+
+    F = -(32 A / 3 R1) y^3 (x + 1 + y) / (p q)^2,
+    x = h/R1, y = R2/R1, p = x (x + 2 + 2y), q = (x + 2)(x + 2y).
+
+    With dp/dx = dq/dx = 2 (x + 1 + y) and q - p = 4y, the bracket of dU/dx,
+    1/p - 1/q - 2y (1/p^2 + 1/q^2), equals -2y (1/p - 1/q)^2 = -32 y^3/(p q)^2, which is
+    how it is evaluated (no cancellation, and no second differentiation when the force
+    itself is differentiated). Equal radii give
+    :func:`vdw_force_feke_schowalter_sphere_sphere`; h << R gives the Derjaguin force
+    :func:`vdw_force_hamaker_derjaguin_sphere_sphere`. Negative = attractive.
+    """
+    h = clamp_gap(h, h_floor)
+    return -_hamaker_sphere_sphere_dudh(h, radius1, radius2, hamaker)
 
 
 @validated(radius_i="(0, inf]", radius_j="(0, inf]", hamaker="(-inf, inf)", h_floor="(0, inf)")
