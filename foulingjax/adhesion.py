@@ -124,8 +124,10 @@ def hamaker_from_surface_energy(gamma, z0=CONTACT_DISTANCE):
 
 
 def _vdw_plate_force(h, radius, hamaker):
-    """dU/dh (N, > 0 = attraction) of the full Hamaker sphere-plate energy."""
-    return jax.grad(lambda x: vdw_hamaker_sphere_plate(x, radius, hamaker, _TINY))(h)
+    """dU/dh (N, > 0 = attraction) of the full Hamaker sphere-plate energy, in closed
+    form (:func:`~foulingjax.interactions.vdw.vdw_force_feke_schowalter_sphere_plate`),
+    as the asperity forces below: a fit differentiates it once more."""
+    return -vdw_force_feke_schowalter_sphere_plate(h, radius, hamaker, _TINY)
 
 
 def smooth_adhesion_force(p: AdhesionParams, law="hamaker", radius=None):
@@ -282,7 +284,7 @@ def _noncontact_force(p, large, g: _Contacts, h, with_energy=False):
     not_contact = g.mask & (jnp.arange(g.mask.shape[-1]) != jnp.where(g.on, g.i1, -1))
     u, f = _asperity_energy_force(R, A, g.rho, g.r_i, not_contact, h)
     on = (1.0 - large.coverage) * jnp.where(g.on, 1.0, 0.0)
-    f = f - on * vdw_force_feke_schowalter_sphere_plate(h, R, A, _TINY)
+    f = f + on * _vdw_plate_force(h, R, A)
     if not with_energy:
         return f
     return f, u + on * vdw_hamaker_sphere_plate(h, R, A, _TINY)
