@@ -74,6 +74,7 @@ __all__ = [
     "adhesion_area", "mean_count", "make_adhesion_draws", "rough_contact",
     "bimodal_contact", "sample_adhesion", "adhesion_statistics", "expected_adhesion",
     "adhesion_count_window", "DEFAULT_CUTOFF", "expected_adhesion_bimodal",
+    "moment_nodes", "moment_spline_coefficients", "moment_deposit",
 ]
 
 DEFAULT_CUTOFF = 10e-9
@@ -476,15 +477,28 @@ def _small_scale_table(p, small, draws, k_lo, cutoff, law, radius, skip_below, w
 def expected_adhesion_bimodal(f, p: AdhesionParams, large: Asperities, small: Asperities,
                               draws_large: AdhesionDraws, kL_lo, draws_small: AdhesionDraws,
                               kS_lo, cutoff=DEFAULT_CUTOFF, law="hamaker",
-                              skip_below=1e-14, small_width=None):
+                              skip_below=1e-14, small_width=None, moment_grid=None):
     """E[f(force, lever_arm)] for bimodal roughness (two-scale model of
     :func:`bimodal_contact`), both Poisson counts marginalised exactly: large draws
     (nL, ML, KL) from count kL_lo, small draws (nS, MS, KS) from kS_lo; the small
     window must cover the means at R and at R r_L/(R + r_L). Large asperities
     monodisperse. ``small_width``: see :func:`_small_scale_table` (the small window
     then only needs to hold the mass for one mean at a time: 12 sqrt(lambda) + 30
-    counts holds all but ~1e-9 of it). Returns (expectation conditional on the windows, i.e. weights
-    normalised, and the smallest Poisson mass of the windows)."""
+    counts holds all but ~1e-9 of it).
+
+    ``moment_grid`` = (ln_lo, ln_hi, n) (n static): ``f`` is then a function of the
+    adhesion moment M = F a0 alone, tabulated on the n moments exp(ln_lo + j delta),
+    delta = (ln_hi - ln_lo) / (n - 1), and interpolated by the cubic B-spline
+    quasi-interpolant in ln M (:func:`moment_spline_coefficients`, :func:`moment_deposit`; a moment
+    beyond the table takes the value at its end, so f must be flat there). The
+    expectation is the table weighted by the distribution of the moment deposited on
+    its nodes, so ``f`` is evaluated n times instead of once per surface realisation:
+    for a rate f of M and a vector of friction velocities this removes the factor of
+    the velocities from the cost. The error is O(delta^4) per particle, and the
+    expectation stays twice continuously differentiable in the parameters.
+
+    Returns (expectation conditional on the windows, i.e. weights normalised, and the
+    smallest Poisson mass of the windows)."""
     R, z0 = p.radius, p.z0
     rL = large.asperity_radius
     R_cL = R * rL / (R + rL)
@@ -505,6 +519,8 @@ def expected_adhesion_bimodal(f, p: AdhesionParams, large: Asperities, small: As
             wt = wt / jnp.sum(wt)  # conditional on the small window
             fnc = jax.vmap(lambda hs: _noncontact_force(p, large, g, h0 + hs - z0))(h)
             arm = jnp.where(g.on, jnp.maximum(g.arm_pair, a), a)
+            if moment_grid is not None:
+                return moment_deposit((F + fnc) * arm, wt, *moment_grid)
             vals = jax.vmap(f)(F + fnc, arm)
             wb = wt.reshape(wt.shape + (1,) * (vals.ndim - 1))
             return jnp.sum(wb * vals, axis=0)
@@ -514,7 +530,10 @@ def expected_adhesion_bimodal(f, p: AdhesionParams, large: Asperities, small: As
         return combine(tuple(jnp.where(g.on, t1, t0) for t1, t0 in zip(tabs[1], tabs[0])))
 
     wL = jnp.where(wL >= skip_below, wL, 0.0)
-    out = jax.eval_shape(lambda: f(jnp.ones((), wL.dtype), jnp.ones((), wL.dtype)))
+    if moment_grid is None:
+        out = jax.eval_shape(lambda: f(jnp.ones((), wL.dtype), jnp.ones((), wL.dtype)))
+    else:
+        out = jax.ShapeDtypeStruct((moment_grid[2],), wL.dtype)
 
     @jax.checkpoint
     def compute(d, k):
@@ -527,4 +546,72 @@ def expected_adhesion_bimodal(f, p: AdhesionParams, large: Asperities, small: As
     vals = lax.map(per_k, (draws_large, ksL, wL))
     wb = (wL / jnp.sum(wL)).reshape(wL.shape + (1,) * (vals.ndim - 1))
     mass = jnp.minimum(jnp.sum(wL), jnp.minimum(jnp.sum(tabs[0][3]), jnp.sum(tabs[1][3])))
+    if moment_grid is not None:  # the moment's distribution on the nodes, then the table
+        hist = jnp.sum(wb * vals, axis=0)
+        table = moment_spline_coefficients(jax.vmap(f)(moment_nodes(*moment_grid).astype(hist.dtype)))
+        return jnp.tensordot(hist, table, axes=1), mass
     return jnp.sum(wb * vals, axis=0), mass
+
+
+def moment_nodes(ln_lo, ln_hi, n):
+    """The n log-uniform nodes exp(ln_lo) ... exp(ln_hi) of a moment table (see
+    :func:`expected_adhesion_bimodal`).
+
+    Args:
+        ln_lo: natural logarithm of the first node (M in N m).
+        ln_hi: natural logarithm of the last node.
+        n: nodes, >= 4 (static).
+
+    Returns:
+        The nodes, shape (n,).
+    """
+    return jnp.exp(ln_lo + (ln_hi - ln_lo) * jnp.arange(n) / (n - 1))
+
+
+def moment_spline_coefficients(values):
+    """Coefficients of the cubic B-spline quasi-interpolant of tabulated values (axis 0
+    on the nodes): c_j = f_j - (f_{j+1} - 2 f_j + f_{j-1}) / 6, the end values
+    repeated. With :func:`moment_deposit`, sum_j c_j B(s - j) reproduces cubics, so
+    its error is O(delta^4) (de Boor, A Practical Guide to Splines, quasi-interpolants).
+
+    Args:
+        values: f at the nodes, shape (n, ...).
+
+    Returns:
+        The coefficients, same shape.
+    """
+    pad = jnp.concatenate([values[:1], values, values[-1:]], axis=0)
+    return values - (pad[2:] - 2.0 * values + pad[:-2]) / 6.0
+
+
+def moment_deposit(moment, weight, ln_lo, ln_hi, n):
+    """Weights of a sample of moments on the nodes of :func:`moment_nodes`, such that
+    ``moment_deposit(M, w, ...) @ moment_spline_coefficients(f(nodes))`` is sum_i w_i Q f(ln M_i),
+    Q f the cubic B-spline quasi-interpolant of f in ln M (error O(delta^4), twice
+    continuously differentiable in every moment). A moment outside
+    [exp(ln_lo + delta), exp(ln_hi - delta)] takes the value at that end: f must be
+    flat beyond. The weights are >= 0 and sum to sum(w).
+
+    Args:
+        moment: moments M_i >= 0 (any shape), N m.
+        weight: their weights, same shape.
+        ln_lo: ln of the table's first node (:func:`moment_nodes`).
+        ln_hi: ln of its last node.
+        n: its node count, >= 4 (static).
+
+    Returns:
+        Node weights, shape (n,).
+    """
+    M = jnp.ravel(moment)
+    w = jnp.ravel(weight)
+    delta = (ln_hi - ln_lo) / (n - 1)
+    s = (jnp.log(jnp.maximum(M, jnp.finfo(M.dtype).tiny)) - ln_lo) / delta
+    s = jnp.clip(s, 1.0, n - 2.0)
+    k = jnp.clip(jnp.floor(lax.stop_gradient(s)), 1, n - 3)
+    t = s - k
+    c = 1.0 - t
+    b = jnp.stack([c**3, 3.0 * t**3 - 6.0 * t**2 + 4.0, -3.0 * t**3 + 3.0 * t**2 + 3.0 * t + 1.0,
+                   t**3]) / 6.0
+    idx = k.astype(jnp.int32)[None, :] + jnp.arange(-1, 3)[:, None]
+    out = jnp.zeros((n,), jnp.result_type(M, w))
+    return out.at[idx.ravel()].add((w[None, :] * b).ravel())

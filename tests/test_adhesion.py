@@ -103,14 +103,21 @@ def test_expected_adhesion_matches_monte_carlo():
         assert abs(float(ex[k]) - float(jnp.mean(mc))) < 3 * tot
 
 
-def test_expected_bimodal_matches_monte_carlo():
+def _bimodal_windows(m_large, m_small):
+    """1 um asperities at 5 % over 10 nm ones at 3 % on P: both count windows and their
+    draws (m_large and m_small draws per count)."""
     L, S = Asperities(1e-6, 0.05), Asperities(10e-9, 0.03)
     lamL = float(mean_count(P.radius, L))
     loL, hiL = count_window(lamL, lamL)
     rc = P.radius * 1e-6 / (P.radius + 1e-6)
     loS, hiS = count_window(float(mean_count(rc, S)), float(mean_count(P.radius, S)))
-    dL = make_adhesion_draws(jax.random.PRNGKey(4), (hiL + 1 - loL, 64, max(hiL, 2)))
-    dS = make_adhesion_draws(jax.random.PRNGKey(5), (hiS + 1 - loS, 8, hiS))
+    dL = make_adhesion_draws(jax.random.PRNGKey(4), (hiL + 1 - loL, m_large, max(hiL, 2)))
+    dS = make_adhesion_draws(jax.random.PRNGKey(5), (hiS + 1 - loS, m_small, hiS))
+    return L, S, dL, loL, dS, loS, hiL
+
+
+def test_expected_bimodal_matches_monte_carlo():
+    L, S, dL, loL, dS, loS, hiL = _bimodal_windows(64, 8)
     ex, mass = expected_adhesion_bimodal(lambda F, a: jnp.log(F * a), P, L, S, dL, loL, dS, loS)
     c = sample_adhesion(jax.random.PRNGKey(6), P, L, 4000, small=S)
     mc = jnp.log(c.force * c.lever_arm)
@@ -200,3 +207,77 @@ def test_slot_cut_changes_no_number(monkeypatch):
     full = jax.jit(jax.value_and_grad(g))(x)
     np.testing.assert_allclose(cut[0], full[0], rtol=1e-13)
     np.testing.assert_allclose(cut[1], full[1], rtol=1e-10)
+
+
+def test_moment_deposit_reproduces_cubics_and_their_slopes():
+    # deposit(M, w) @ moment_spline_coefficients(f(nodes)) is sum_i w_i Q f(ln M_i) with Q the cubic
+    # B-spline quasi-interpolant: exact for a cubic in ln M away from the table's ends, and
+    # so is its derivative in each moment; the weights are >= 0 and keep their sum; beyond
+    # the table a moment takes the end value, with zero derivative
+    from foulingjax.adhesion import moment_deposit, moment_nodes, moment_spline_coefficients
+
+    jax.config.update("jax_enable_x64", True)
+    ln_lo, ln_hi, n = np.log(1e-15), np.log(1e-12), 41
+    delta = (ln_hi - ln_lo) / (n - 1)
+    rng = np.random.default_rng(3)
+    x = rng.uniform(ln_lo + 2 * delta, ln_hi - 3 * delta, 300)
+    M, w = np.exp(x), rng.uniform(0.1, 1.0, x.size)
+    xc = 0.5 * (ln_lo + ln_hi)
+
+    def f(lnm):
+        return 0.3 - 0.2 * (lnm - xc) + 0.05 * (lnm - xc) ** 2 + 0.01 * (lnm - xc) ** 3
+
+    def df(lnm):
+        return -0.2 + 0.1 * (lnm - xc) + 0.03 * (lnm - xc) ** 2
+
+    nodes = np.asarray(moment_nodes(ln_lo, ln_hi, n))
+    assert nodes.shape == (n,) and np.allclose(nodes[[0, -1]], [1e-15, 1e-12])
+    c = moment_spline_coefficients(jnp.asarray(f(np.log(nodes))))
+    H = np.asarray(moment_deposit(jnp.asarray(M), jnp.asarray(w), ln_lo, ln_hi, n))
+    assert H.sum() == pytest.approx(w.sum(), rel=1e-13) and np.all(H >= 0)
+    assert float(H @ np.asarray(c)) == pytest.approx(float(np.sum(w * f(x))), rel=1e-12)
+
+    def total(m):
+        return moment_deposit(m, jnp.asarray(w), ln_lo, ln_hi, n) @ c
+
+    g = np.asarray(jax.grad(total)(jnp.asarray(M)))
+    np.testing.assert_allclose(g, w * df(x) / M, rtol=1e-9)
+    out = jnp.asarray([1e-17, 0.0, 1e-10])
+    go = np.asarray(jax.grad(lambda m: moment_deposit(m, jnp.ones(3), ln_lo, ln_hi, n) @ c)(out))
+    assert np.all(go == 0.0)
+    Ho = np.asarray(moment_deposit(out, jnp.ones(3), ln_lo, ln_hi, n))
+    ends = np.asarray(moment_deposit(jnp.exp(jnp.asarray([ln_lo + delta, ln_hi - delta])),
+                                     jnp.asarray([2.0, 1.0]), ln_lo, ln_hi, n))
+    np.testing.assert_allclose(Ho, ends, atol=1e-15)
+
+
+def test_bimodal_moment_table_error_is_fourth_order():
+    # the tabulated expectation of a sharp function of the moment against the direct one:
+    # the error falls 16x per halved node spacing and stays below delta^4 max |f''''|
+    # (the quasi-interpolant's leading error is 7/240 delta^4 f'''')
+    jax.config.update("jax_enable_x64", True)
+    L, S, dL, loL, dS, loS, _ = _bimodal_windows(8, 4)
+    width = 0.1
+    ref = expected_adhesion_bimodal(lambda F, a: jnp.log(F * a), P, L, S, dL, loL, dS, loS)[0]
+    thresholds = jnp.exp(float(ref) + jnp.array([-0.5, 0.0, 0.5]))  # the steep part of the sample
+
+    def fm(M):
+        return jax.nn.sigmoid(jnp.log(M / thresholds) / width)
+
+    exact = np.asarray(expected_adhesion_bimodal(lambda F, a: fm(F * a), P, L, S, dL, loL, dS, loS)[0])
+    ln_lo, ln_hi = float(ref) - 12.0, float(ref) + 12.0
+    xs = np.linspace(-1.0, 1.0, 20001)
+    d4 = 1.0 / (1.0 + np.exp(-xs / width))
+    for _ in range(4):
+        d4 = np.gradient(d4, xs)
+    f4max = np.abs(d4).max()
+    errs = []
+    for n in (241, 481, 961):
+        tab = np.asarray(expected_adhesion_bimodal(fm, P, L, S, dL, loL, dS, loS,
+                                                   moment_grid=(ln_lo, ln_hi, n))[0])
+        delta = 24.0 / (n - 1)
+        err = np.abs(tab - exact).max()
+        assert err <= delta**4 * f4max
+        errs.append(err)
+    rates = np.log2(np.array(errs[:-1]) / np.array(errs[1:]))
+    assert np.all((rates > 3.3) & (rates < 4.7)), rates

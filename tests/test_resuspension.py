@@ -212,3 +212,52 @@ def test_rolling_records_span_the_whole_exposure_time():
     t = np.asarray(r.times)
     assert t.shape == (3,)
     np.testing.assert_allclose(t, [1 / 3, 2 / 3, 1.0], rtol=1e-6)
+
+
+def test_tabulated_bimodal_fraction_matches_the_direct_one_and_its_gradient():
+    # the bimodal fraction with the Rock'n'Roll rate tabulated over the moment against
+    # the direct evaluation: the error falls at least 6x per halved spacing (fourth
+    # order: 16x) and stays below spacing^4 max |f''''| (f'''' from the rate itself on a
+    # fine grid of ln M); the table's gradient equals central differences and is finite
+    # at the edges of the bounds; zero flow leaves everything
+    from foulingjax.resuspension import DragClosure, mean_drag
+    from foulingjax.scenes.resuspension import moment_bins
+
+    jax.config.update("jax_enable_x64", True)
+    sc = ResuspensionScene(realizations=2)  # bimodal, Henry's values
+    bounds = {"asperity_radius": (1e-6, 3e-6), "coverage": (0.02, 0.04),
+              "small_asperity_radius": (4e-9, 8e-9), "small_coverage": (0.02, 0.04)}
+    ev = make_evaluator(sc, bounds)
+    u = np.geomspace(0.25, 5.5, 12)
+    rough = {"asperity_radius": 2e-6, "coverage": 0.031, "small_asperity_radius": 5e-9,
+             "small_coverage": 0.03}
+    direct = np.asarray(ev(jnp.asarray(u), 10e-6, rough)[0])
+    R, cl = 5e-6, DragClosure()
+    md = float(cl.moment_arm * R * mean_drag(R, u.max(), closure=cl))
+    x = np.linspace(-3.0, 3.0, 60001)
+    d4 = np.asarray(rnr_fraction_remaining(jnp.asarray(md * np.exp(x)), R, u.max(), 1.0))
+    for _ in range(4):
+        d4 = np.gradient(d4, x)
+    errs = []
+    for spacing in (0.04, 0.02):
+        tab = np.asarray(ev(jnp.asarray(u), 10e-6, rough, moment_bins=moment_bins(u, spacing))[0])
+        errs.append(np.abs(tab - direct).max())
+        assert errs[-1] <= spacing**4 * np.abs(d4).max()
+    assert errs[0] > 6 * errs[1] > 0
+    nb = moment_bins(u, 0.02)
+
+    def obs(c):  # a mid-curve point of the tabulated model
+        r = dict(rough, coverage=c[0], small_coverage=c[1])
+        return ev(jnp.asarray(u), 10e-6, r, moment_bins=nb)[0][4]
+
+    c = jnp.array([0.031, 0.03])
+    g = jax.grad(obs)(c)
+    for i in range(2):
+        h = 0.03 * 1e-4
+        e = jnp.zeros(2).at[i].set(h)
+        fd = (obs(c + e) - obs(c - e)) / (2 * h)
+        assert float(g[i]) == pytest.approx(float(fd), rel=1e-4)
+    for ce in (jnp.array([0.02, 0.02]), jnp.array([0.04, 0.04])):
+        assert bool(jnp.all(jnp.isfinite(jax.grad(obs)(ce))))
+    z = ev(jnp.zeros(3), 10e-6, rough, moment_bins=nb)[0]
+    assert np.allclose(np.asarray(z), 1.0, atol=1e-12)

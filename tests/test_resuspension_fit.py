@@ -123,3 +123,49 @@ def test_config_method_is_checked_and_used():
     res = run_resuspension_fit(prob, maxiter=200)[0]
     assert res.method == "lm" and res.converged, res.message
     assert res.chi2 < 0.5 * start
+
+
+def test_config_moment_table_spacing_is_checked():
+    # the node spacing of the tabulated Rock'n'Roll fraction is refused outside [0, 0.1]
+    # (and when not a number) before anything compiles; 0 turns the table off
+    from pathlib import Path
+
+    from foulingjax.calibrate.resuspension_fit import load_resuspension_problem
+
+    cfg = Path(__file__).resolve().parents[1] / "calibration" / "reeks_hall_10um_single.toml"
+    text = cfg.read_text()
+    for bad in ("-0.001", "0.5", '"fine"', "true"):
+        with pytest.raises(ValueError, match="numerics.moment_table_spacing must be a number in \\[0, 0.1\\]"):
+            load_resuspension_problem(cfg, text=text.replace("grid_points = 40", f"grid_points = 40\nmoment_table_spacing = {bad}"))
+    from foulingjax.scenes.resuspension import moment_bins
+
+    with pytest.raises(ValueError, match="spacing must be in \\(0, 0.1\\]"):
+        moment_bins([0.3, 3.0], 0.0)
+    with pytest.raises(ValueError, match=">= 0 m/s"):
+        moment_bins([-0.3, 3.0], 0.01)
+
+
+def test_grid_points_zero_evaluates_at_the_data_with_an_exact_slope():
+    # grid_points = 0: the fraction at the data's u* is the evaluator's there (no
+    # interpolation) and the error model's slope d f / d ln u* equals central
+    # differences; grid_points outside {0} and [4, 1000] is refused before compiling
+    from pathlib import Path
+
+    from foulingjax.calibrate.resuspension_fit import load_resuspension_problem
+
+    jax.config.update("jax_enable_x64", True)
+    cfg = Path(__file__).resolve().parents[1] / "calibration" / "reeks_hall_10um_single.toml"
+    text = cfg.read_text().replace("realizations = 8", "realizations = 2")
+    for bad in ("2", "1001", "12.5"):
+        with pytest.raises(ValueError, match=f"numerics.grid_points must be 0 .* got {bad}"):
+            load_resuspension_problem(cfg, text=text.replace("grid_points = 40", f"grid_points = {bad}"))
+    prob = load_resuspension_problem(cfg, text=text.replace("grid_points = 40", "grid_points = 0"))
+    v = prob.pset.values()
+    f, slope = (np.asarray(x) for x in prob.at_data(v))
+    u = prob.u
+    np.testing.assert_allclose(f, np.asarray(prob.model(v, u, prob.scene.particle_diameter)), rtol=1e-12)
+    e = 1e-5  # central-difference truncation e^2 |f'''| / 6 below 1e-7 on the steep drop
+    fp = np.asarray(prob.model(v, u * np.exp(e), prob.scene.particle_diameter))
+    fm = np.asarray(prob.model(v, u * np.exp(-e), prob.scene.particle_diameter))
+    np.testing.assert_allclose(slope, (fp - fm) / (2 * e), rtol=1e-5, atol=1e-8)
+    assert np.all(slope <= 1e-12)  # more flow, fewer particles left

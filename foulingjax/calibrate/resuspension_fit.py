@@ -9,8 +9,15 @@ between rounds (iteratively reweighted least squares): letting it vary inside th
 would reward a model for steepening where it misses the data.
 
 The model is evaluated on a log-spaced grid of u* covering the data (``grid_points``)
-and interpolated linearly in ln u* to the data points, so its cost does not grow with
-the number of points (both digitisations of three runs here).
+and interpolated linearly in ln u* to the data points, or with ``grid_points = 0`` at
+the data points themselves. With bimodal roughness the Rock'n'Roll fraction is
+tabulated over the adhesion moment (``moment_table_spacing`` in ln M, default 0.005;
+0 evaluates it for every surface realisation and friction velocity): the fraction
+then differs from the untabulated one by about 1e-7, the model costs about a third
+less, and its cost hardly grows with the number of friction velocities, so the fit
+can take the data points themselves instead of an interpolated grid (whose linear
+interpolation from 40 points is off by up to 0.008 in fraction on the steep drop of
+the Reeks & Hall curve).
 """
 
 from __future__ import annotations
@@ -24,7 +31,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ..scenes.resuspension import ROUGHNESS_NAMES, ResuspensionScene, make_evaluator
+from ..scenes.resuspension import ROUGHNESS_NAMES, ResuspensionScene, make_evaluator, moment_bins
 from .datasets import load_dataset, read_config
 from .parameters import ParameterSet, parameter_from_spec
 
@@ -63,7 +70,10 @@ class ResuspensionProblem:
         predict_diameters_um: particle diameters (um) to predict after the fit.
         predict_u: friction velocities of the predictions, m/s.
         evaluator: the :class:`~foulingjax.scenes.resuspension.Evaluator` of the scene.
-        grid_points: points of the log-spaced u* grid the model is evaluated on.
+        grid_points: points of the log-spaced u* grid the model is evaluated on (0: the
+            data's u* themselves).
+        moment_table_spacing: node spacing in ln M of the tabulated Rock'n'Roll
+            fraction (bimodal roughness; 0: not tabulated; module docstring).
         rounds: reweighting rounds of the effective-variance fit.
         method: the minimiser of each round, "lbfgs" or "lm" (Levenberg-Marquardt;
             :func:`~foulingjax.calibrate.optimize.fit`).
@@ -83,6 +93,7 @@ class ResuspensionProblem:
     predict_u: np.ndarray = None
     evaluator: object = None
     grid_points: int = 40
+    moment_table_spacing: float = 0.005
     rounds: int = 3
     method: str = "lbfgs"
 
@@ -101,15 +112,34 @@ class ResuspensionProblem:
         rough = {n: v[n] for n in ROUGHNESS_NAMES if n in v}
         return self.evaluator(u, diameter, rough, setup)[0]
 
+    def _fit_model(self, v, u, setup=None):
+        """The fraction at friction velocities ``u`` (within the range of ``u_grid``) and
+        the fitted diameter, tabulated in the moment when ``moment_table_spacing`` > 0
+        and the roughness is bimodal."""
+        rough = {n: v[n] for n in ROUGHNESS_NAMES if n in v}
+        nb = None
+        if self.moment_table_spacing > 0 and self.scene.bimodal:
+            nb = moment_bins(self.u_grid, self.moment_table_spacing)
+        return self.evaluator(u, self.scene.particle_diameter, rough, setup, moment_bins=nb)[0]
+
     @property
     def u_grid(self):
-        """The log-spaced friction velocity grid (m/s) from 0.95 min(u) to 1.05 max(u), ``grid_points`` points."""
+        """The log-spaced friction velocity grid (m/s) from 0.95 min(u) to 1.05 max(u),
+        ``grid_points`` points (``grid_points`` = 0: the data's u* themselves)."""
+        if self.grid_points == 0:
+            return self.u
         return np.geomspace(0.95 * self.u.min(), 1.05 * self.u.max(), self.grid_points)
 
     def at_data(self, v, setup=None):
-        """(fraction, d fraction / d ln u*) at the data's u* from the grid."""
+        """(fraction, d fraction / d ln u*) at the data's u*: interpolated from the grid,
+        or with ``grid_points`` = 0 evaluated at the data's u*, the slope by forward-mode
+        differentiation in ln u*."""
+        if self.grid_points == 0:
+            lu = jnp.log(jnp.asarray(self.u))
+            return jax.jvp(lambda x: self._fit_model(v, jnp.exp(x), setup), (lu,),
+                           (jnp.ones_like(lu),))
         lg = jnp.log(jnp.asarray(self.u_grid))
-        fg = self.model(v, jnp.asarray(self.u_grid), self.scene.particle_diameter, setup)
+        fg = self._fit_model(v, jnp.asarray(self.u_grid), setup)
         sg = jnp.gradient(fg, lg)
         lu = jnp.log(jnp.asarray(self.u))
         return jnp.interp(lu, lg, fg), jnp.interp(lu, lg, sg)
@@ -170,6 +200,14 @@ def load_resuspension_problem(config_path, text=None) -> ResuspensionProblem:
     method = num.get("method", "lbfgs")
     if method not in ("lbfgs", "lm"):
         raise ValueError(f"numerics.method must be 'lbfgs' or 'lm'; got {method!r}")
+    gp = num.get("grid_points", 40)
+    if isinstance(gp, bool) or not isinstance(gp, int) or not (gp == 0 or 4 <= gp <= 1000):
+        raise ValueError(f"numerics.grid_points must be 0 (the data's u*) or an integer in "
+                         f"[4, 1000]; got {gp!r}")
+    spacing = num.get("moment_table_spacing", 0.005)
+    if isinstance(spacing, bool) or not isinstance(spacing, (int, float)) or not 0 <= spacing <= 0.1:
+        raise ValueError(f"numerics.moment_table_spacing must be a number in [0, 0.1] (ln M; 0: no "
+                         f"table); got {spacing!r}")
     if "small_asperity_radius" not in cfg["parameters"]:
         scene_kw.setdefault("small_asperity_radius", None)
         scene_kw.setdefault("small_coverage", None)
@@ -186,7 +224,7 @@ def load_resuspension_problem(config_path, text=None) -> ResuspensionProblem:
         config_text=text, predict_diameters_um=pred_d,
         predict_u=np.geomspace(*pred.get("friction_velocity_range_m_s", [0.1, 10.0]),
                                int(pred.get("points", 40))),
-        evaluator=ev, grid_points=int(num.get("grid_points", 40)),
+        evaluator=ev, grid_points=gp, moment_table_spacing=float(spacing),
         rounds=int(num.get("reweighting_rounds", 3)), method=method)
 
 

@@ -30,9 +30,10 @@ from ..constants import CONTACT_DISTANCE
 from ..contact_zone import COVERAGE_CAP
 from ..declare import param, validate
 from ..simulation import SceneResult
-from ..resuspension import DragClosure, Fluid, rnr_fraction_remaining, size_nodes
+from ..resuspension import DragClosure, Fluid, mean_drag, rnr_fraction_remaining, size_nodes
 
 __all__ = ["ResuspensionScene", "ResuspensionResult", "make_evaluator", "Evaluator", "ROUGHNESS_NAMES",
+           "moment_bins", "MOMENT_TABLE_RANGE",
            "fraction_vs_exposure",
            "run_resuspension"]
 
@@ -278,7 +279,7 @@ def make_evaluator(scene: ResuspensionScene, bounds=None, diameters=None):
 
     size_z, size_w = size_nodes(scene.n_sizes if scene.diameter_spread > 0 else 1)
 
-    def evaluate(u_star, diameter, roughness, setup):
+    def evaluate(u_star, diameter, roughness, setup, moment_bins=None):
         u_star = jnp.asarray(u_star)
         total = jnp.zeros(u_star.shape, jnp.result_type(u_star, float))
         mass = jnp.ones((), total.dtype)
@@ -318,27 +319,90 @@ def make_evaluator(scene: ResuspensionScene, bounds=None, diameters=None):
                 loS, dS = setup["small"]
                 L = Asperities(roughness["asperity_radius"], roughness["coverage"])
                 S = Asperities(roughness["small_asperity_radius"], roughness["small_coverage"])
+                grid = None
+                if moment_bins is not None:  # the Rock'n'Roll fraction tabulated in M
+                    def f(M, R=R):
+                        return rnr_fraction_remaining(M, R, u_star, scene.exposure_time, fluid,
+                                                      closure)
+
+                    grid = (*_moment_range(u_star, R, fluid, closure), moment_bins)
                 val, mj = expected_adhesion_bimodal(f, p, L, S, dL, loL, dS, loS,
                                                     scene.cutoff, scene.law,
-                                                    small_width=small_width)
+                                                    small_width=small_width, moment_grid=grid)
             total = total + wj * val
             mass = jnp.minimum(mass, mj)
         return total, mass
 
-    return Evaluator(jax.jit(evaluate), setup)
+    return Evaluator(jax.jit(evaluate, static_argnames="moment_bins"), setup)
+
+
+#: the moment table of the tabulated Rock'n'Roll fraction spans MOMENT_TABLE_RANGE[0] times
+#: the drag moment at the smallest positive u* to MOMENT_TABLE_RANGE[1] times the one at
+#: the largest. Beyond it the fraction is flat: below, it differs from its limit at M = 0
+#: by at most max |df/d eta| 1e-8 / eps (eta moves by M / (M_drag eps), eps the drag
+#: fluctuation's rms); above, eta >= 19 / eps and the rate n exp(-eta^2 / 2) / Phi is
+#: below 1e-19 n.
+MOMENT_TABLE_RANGE = (1e-8, 20.0)
+
+
+def _moment_range(u_star, R, fluid, closure):
+    """(ln_lo, ln_hi) of the moment table over the positive friction velocities
+    (MOMENT_TABLE_RANGE); at u* = 0 the fraction is 1 for every moment."""
+    u = jnp.ravel(u_star)
+    u_lo = jnp.min(jnp.where(u > 0, u, jnp.inf))
+    u_lo = jnp.where(jnp.isfinite(u_lo), u_lo, 1.0)
+    u_hi = jnp.maximum(jnp.max(u), u_lo)
+    md = [closure.moment_arm * R * mean_drag(R, x, fluid, closure) for x in (u_lo, u_hi)]
+    return tuple(jax.lax.stop_gradient(jnp.log(q * m)) for q, m in zip(MOMENT_TABLE_RANGE, md))
+
+
+def moment_bins(u_star, spacing):
+    """Positive nodes of the moment table for friction velocities ``u_star`` at a
+    spacing of about ``spacing`` in ln M (see :class:`Evaluator`).
+
+    Args:
+        u_star: the friction velocities the evaluator will be called with, m/s (>= 0;
+            the table spans the positive ones).
+        spacing: the node spacing in ln M, in (0, 0.1].
+
+    Returns:
+        The node count (int).
+
+    Raises:
+        ValueError: if ``spacing`` is outside (0, 0.1] or a ``u_star`` is negative or not finite.
+    """
+    u = np.ravel(np.asarray(u_star, float))
+    if not (0.0 < spacing <= 0.1):
+        raise ValueError(f"moment table spacing must be in (0, 0.1] (ln M), got {spacing}")
+    if not np.all(np.isfinite(u) & (u >= 0)):
+        raise ValueError("friction velocities must be finite and >= 0 m/s")
+    u = u[u > 0]
+    if u.size == 0:
+        u = np.ones(1)
+    span = 2.0 * math.log(u.max() / u.min()) + math.log(MOMENT_TABLE_RANGE[1] / MOMENT_TABLE_RANGE[0])
+    return max(int(math.ceil(span / spacing)) + 1, 4)
 
 
 class Evaluator:
-    """``ev(u_star, diameter, roughness, setup=None)``. The draws (``ev.setup``) travel as
-    an argument, never as constants captured by a jit: they can be hundreds of MB for
-    nanometre asperities, and a fit must pass ``ev.setup`` through its own jitted step
-    (as its data argument) for the same reason."""
+    """``ev(u_star, diameter, roughness, setup=None, moment_bins=None)``. The draws
+    (``ev.setup``) travel as an argument, never as constants captured by a jit: they can
+    be hundreds of MB for nanometre asperities, and a fit must pass ``ev.setup`` through
+    its own jitted step (as its data argument) for the same reason.
+
+    ``moment_bins`` (bimodal roughness; an int from :func:`moment_bins`): the
+    Rock'n'Roll fraction is tabulated on that many log-uniform adhesion moments
+    (:func:`~foulingjax.adhesion.expected_adhesion_bimodal`, cubic B-spline
+    quasi-interpolation in ln M, error O(spacing^4)) instead of evaluated for every
+    surface realisation and friction velocity; the measured error of the expected
+    fraction is in the resuspension guide. Ignored for the other surfaces.
+    """
 
     def __init__(self, fn, setup):
         self.fn, self.setup = fn, setup
 
-    def __call__(self, u_star, diameter, roughness, setup=None):
-        return self.fn(u_star, diameter, roughness, self.setup if setup is None else setup)
+    def __call__(self, u_star, diameter, roughness, setup=None, moment_bins=None):
+        return self.fn(u_star, diameter, roughness, self.setup if setup is None else setup,
+                       moment_bins=moment_bins)
 
 
 def default_roughness(scene: ResuspensionScene):
