@@ -12,14 +12,14 @@ MARKERS = {"01": "Poisson mean number of asperities", "02": "normalised depositi
            "06": "predicted RP at 1.1 um", "07": "V+ at tau+ ="}
 
 
-# the default run executes the first notebook (DLVO and roughness); the others are slow
-# checks (0.5-3 min each): the calibration notebook's fit is the one tests/test_calibrate.py
-# and the fit-CLI tests exercise, and the parts of the others are tested in
-# tests/test_deposition_scene.py, test_pore_clogging.py, test_resuspension.py,
-# test_curve_fit_cli.py, test_wall_turbulence.py and test_turbulent_scene.py
-@pytest.mark.parametrize("name", [pytest.param(n, marks=pytest.mark.slow) if not n.startswith("01")
-                                  else n
-                                  for n in sorted(p.name for p in NB_DIR.glob("*.ipynb"))])
+# every notebook is a slow check (0.5-3 min each, most of it compilation): the parts of the
+# first (DLVO and roughness) are tested in tests/test_dlvo.py and test_roughness.py, the
+# calibration notebook's fit is the one tests/test_calibrate.py and the fit-CLI tests
+# exercise, and the parts of the others are tested in tests/test_deposition_scene.py,
+# test_pore_clogging.py, test_resuspension.py, test_curve_fit_cli.py,
+# test_wall_turbulence.py and test_turbulent_scene.py
+@pytest.mark.slow
+@pytest.mark.parametrize("name", sorted(p.name for p in NB_DIR.glob("*.ipynb")))
 def test_notebook_executes(name, monkeypatch):
     monkeypatch.setenv("FOULINGJAX_NB_REALIZATIONS", "300")
     monkeypatch.setenv("FOULINGJAX_NB_SMALL", "1")

@@ -400,6 +400,9 @@ def test_levenberg_marquardt_moves_past_a_parameter_it_cannot_feel():
     assert float(z[0]) == pytest.approx(3.0, abs=1e-4) and float(z[1]) == pytest.approx(-1.0, abs=1e-4)
 
 
+# a slow check (a minute of compilation on a cold cache); the shipped model's curves and
+# their gradients stay in the default run
+@pytest.mark.slow
 def test_fast_fraction_mixes_the_favourable_system_into_each_unfavourable_column():
     """The fast fraction f is a population that attaches at every collision: the curves
     of an unfavourable column are exactly (1 - f) times those of its charge classes plus

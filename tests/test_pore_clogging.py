@@ -122,6 +122,9 @@ def test_kinematic_first_capture_scales_with_the_transit():
     assert 0.1 < share < 2.0 / 3.0
 
 
+# two full clogging runs (a minute of compilation on a cold cache): a slow check; the
+# single-particle stop and the CLI contract below stay in the default run
+@pytest.mark.slow
 def test_higher_volume_fraction_clogs_sooner_and_adhesive_deposits_are_dendritic():
     # one buffer size for both runs (81 and 323 injected; at most 307 in the domain), so
     # that they share one compiled runner and flow solve (the buffer size changes no

@@ -357,8 +357,10 @@ def _moment_range(u_star, R, fluid, closure):
 
 
 def moment_bins(u_star, spacing):
-    """Positive nodes of the moment table for friction velocities ``u_star`` at a
-    spacing of about ``spacing`` in ln M (see :class:`Evaluator`).
+    """Nodes of the moment table for friction velocities ``u_star`` at a spacing of
+    about ``spacing`` in ln M (see :class:`Evaluator`). The evaluator spans the table
+    over the u* it is called with, so call it with these same u*: a wider range
+    spreads the same nodes further apart.
 
     Args:
         u_star: the friction velocities the evaluator will be called with, m/s (>= 0;
