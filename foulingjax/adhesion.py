@@ -546,11 +546,11 @@ def expected_adhesion_bimodal(f, p: AdhesionParams, large: Asperities, small: As
     vals = lax.map(per_k, (draws_large, ksL, wL))
     wb = (wL / jnp.sum(wL)).reshape(wL.shape + (1,) * (vals.ndim - 1))
     mass = jnp.minimum(jnp.sum(wL), jnp.minimum(jnp.sum(tabs[0][3]), jnp.sum(tabs[1][3])))
-    if moment_grid is not None:  # the moment's distribution on the nodes, then the table
-        hist = jnp.sum(wb * vals, axis=0)
-        table = moment_spline_coefficients(jax.vmap(f)(moment_nodes(*moment_grid).astype(hist.dtype)))
-        return jnp.tensordot(hist, table, axes=1), mass
-    return jnp.sum(wb * vals, axis=0), mass
+    expectation = jnp.sum(wb * vals, axis=0)
+    if moment_grid is not None:  # that was the moment's distribution on the nodes
+        nodes = moment_nodes(*moment_grid).astype(expectation.dtype)
+        expectation = expectation @ moment_spline_coefficients(jax.vmap(f)(nodes))
+    return expectation, mass
 
 
 def moment_nodes(ln_lo, ln_hi, n):

@@ -97,7 +97,7 @@ class ResuspensionProblem:
     rounds: int = 3
     method: str = "lbfgs"
 
-    def model(self, v, u, diameter, setup=None):
+    def model(self, v, u, diameter, setup=None, moment_bins=None):
         """Expected fraction remaining from the evaluator.
 
         Args:
@@ -105,22 +105,23 @@ class ResuspensionProblem:
             u: friction velocities, m/s.
             diameter: median particle diameter, m.
             setup: the evaluator's draws (None: ``evaluator.setup``).
+            moment_bins: nodes of the tabulated Rock'n'Roll fraction (None: untabulated;
+                see :class:`~foulingjax.scenes.resuspension.Evaluator`).
 
         Returns:
             The fraction remaining at each ``u``.
         """
         rough = {n: v[n] for n in ROUGHNESS_NAMES if n in v}
-        return self.evaluator(u, diameter, rough, setup)[0]
+        return self.evaluator(u, diameter, rough, setup, moment_bins=moment_bins)[0]
 
     def _fit_model(self, v, u, setup=None):
         """The fraction at friction velocities ``u`` (within the range of ``u_grid``) and
         the fitted diameter, tabulated in the moment when ``moment_table_spacing`` > 0
         and the roughness is bimodal."""
-        rough = {n: v[n] for n in ROUGHNESS_NAMES if n in v}
         nb = None
         if self.moment_table_spacing > 0 and self.scene.bimodal:
             nb = moment_bins(self.u_grid, self.moment_table_spacing)
-        return self.evaluator(u, self.scene.particle_diameter, rough, setup, moment_bins=nb)[0]
+        return self.model(v, u, self.scene.particle_diameter, setup, moment_bins=nb)
 
     @property
     def u_grid(self):
